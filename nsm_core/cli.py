@@ -1,0 +1,31 @@
+"""`nsm`: the command-line entry point; each area adds its own subcommands."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full `nsm` argument parser."""
+    parser = argparse.ArgumentParser(prog="nsm", description="NSM Studio command line")
+    sub = parser.add_subparsers(dest="command", required=True)
+    from .pattern import cli as pattern_cli
+
+    pattern_cli.add_commands(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run `nsm` with `argv` (default: sys.argv); returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

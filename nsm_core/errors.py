@@ -1,0 +1,63 @@
+"""Typed errors raised where bad input enters nsm_core; the GUI shows their message."""
+
+from __future__ import annotations
+
+
+class NSMError(Exception):
+    """Base of every error nsm_core raises on purpose."""
+
+
+class PatternError(NSMError, ValueError):
+    """A sewing pattern (file or edit) is invalid; names the panel and edge when known."""
+
+    def __init__(self, message: str, panel: str | None = None, edge: int | None = None):
+        where = ""
+        if panel is not None:
+            where = f"panel '{panel}'"
+            if edge is not None:
+                where += f", edge {edge}"
+            where += ": "
+        super().__init__(where + message)
+        self.panel = panel
+        self.edge = edge
+        self.detail = message
+
+
+class PatternFormatError(PatternError):
+    """The file is not a readable pattern: bad JSON, missing keys, wrong JSON types."""
+
+
+class EmptyPatternError(PatternError):
+    """The pattern has no panels."""
+
+
+class LoopError(PatternError):
+    """A panel's edges do not form one closed loop, or index a missing vertex."""
+
+
+class GeometryError(PatternError):
+    """Non-finite coordinates, a zero-length edge or a self-intersecting outline."""
+
+
+class StitchError(PatternError):
+    """A stitch names a missing panel or edge, or an edge is stitched twice."""
+
+
+class UnsupportedPanelError(NSMError):
+    """Some panels fit no slot of the registry; NSM encoding refuses the pattern."""
+
+    def __init__(self, panels: list[str], reason: str = ""):
+        msg = "no NSM slot for panel(s): " + ", ".join(panels)
+        if reason:
+            msg += f" ({reason})"
+        super().__init__(msg)
+        self.panels = list(panels)
+
+
+class ModelFileError(NSMError):
+    """A model/asset file is missing, truncated or does not match the expected architecture."""
+
+    def __init__(self, path: object, problem: str):
+        super().__init__(f"{path}: {problem}")
+        self.path = path
+        self.problem = problem

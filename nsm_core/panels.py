@@ -1,0 +1,191 @@
+"""The panel-slot registry: which garment panel plays which role (slot) for NSM.
+
+A *slot* is a panel role with a fixed number of slot edges, so that PCA sees the same
+`l × m × 2` layout every time; a *basic panel group* is a set of slots that appear
+together. The data lives in `assets/panel_groups.json`; this module only reads it.
+A slot edge may be a run of consecutive panel edges (a skirt side cut at the hip, a
+flared leg, a hood neckline split), listed in the registry's `runs`.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+from .errors import ModelFileError, UnsupportedPanelError
+from .pattern.model import SewingPattern
+
+REGISTRY_PATH = Path(__file__).resolve().parents[1] / "assets" / "panel_groups.json"
+
+
+@dataclass(frozen=True)
+class SlotInfo:
+    """One slot: its group, its number of slot edges and its left/right partner (if any)."""
+
+    name: str
+    group: str
+    n_edges: int
+    mirror: str | None = None
+
+
+@dataclass(frozen=True)
+class SlotAssignment:
+    """A pattern panel mapped to a slot; `runs[j]` are the panel edges of slot edge j."""
+
+    panel: str
+    slot: str
+    group: str
+    runs: tuple[tuple[int, ...], ...]
+
+
+@dataclass(frozen=True)
+class Registry:
+    """The whole registry: groups (ordered), slots (ordered), and per-type panel maps."""
+
+    groups: dict[str, tuple[str, ...]]
+    group_titles: dict[str, str]
+    slots: dict[str, SlotInfo]
+    types: dict[str, dict[str, dict]]
+    aliases: dict[str, str]
+
+    @property
+    def group_names(self) -> list[str]:
+        """Group names in embedding order."""
+        return list(self.groups)
+
+    @property
+    def slot_names(self) -> list[str]:
+        """Slot names in a fixed order (group by group)."""
+        return list(self.slots)
+
+    def resolve_type(self, name: str) -> str | None:
+        """The registry type for a garment type or alias name, else None."""
+        name = self.aliases.get(name, name)
+        return name if name in self.types else None
+
+    def type_groups(self, garment_type: str) -> list[str]:
+        """Groups present in a registry type, in group order."""
+        slots = {d["slot"] for d in self.types[garment_type].values()}
+        return [g for g, ss in self.groups.items() if slots & set(ss)]
+
+
+@lru_cache(maxsize=4)
+def load_registry(path: str | None = None) -> Registry:
+    """Read the registry JSON (default: the shipped `assets/panel_groups.json`)."""
+    p = Path(path) if path else REGISTRY_PATH
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+        groups = {g: tuple(d["slots"]) for g, d in data["groups"].items()}
+        titles = {g: d.get("title", g) for g, d in data["groups"].items()}
+        slots = {s: SlotInfo(s, d["group"], int(d["edges"]), d.get("mirror"))
+                 for s, d in data["slots"].items()}
+        types = data["types"]
+        aliases = data.get("aliases", {})
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ModelFileError(p, f"cannot read the panel-slot registry ({exc})") from None
+    return Registry(groups, titles, slots, types, aliases)
+
+
+def _runs_for(entry: dict, n_panel_edges: int, n_slot_edges: int) -> tuple | None:
+    runs = entry.get("runs")
+    if runs is None:
+        if n_panel_edges != n_slot_edges:
+            return None
+        return tuple((i,) for i in range(n_panel_edges))
+    flat = [e for r in runs for e in r]
+    if sorted(flat) != list(range(n_panel_edges)):
+        return None
+    return tuple(tuple(r) for r in runs)
+
+
+def _type_candidates(reg: Registry, pattern: SewingPattern) -> list[str]:
+    """Registry types to try, most likely first: declared type, then name prefix, then all."""
+    out: list[str] = []
+    if pattern.garment_type and reg.resolve_type(pattern.garment_type):
+        out.append(reg.resolve_type(pattern.garment_type))
+    prefixed = sorted((t for t in list(reg.types) + list(reg.aliases)
+                       if pattern.name == t or pattern.name.startswith(t + "_")),
+                      key=len, reverse=True)
+    out += [reg.resolve_type(t) for t in prefixed]
+    out += list(reg.types)
+    seen: set[str] = set()
+    return [t for t in out if t and not (t in seen or seen.add(t))]
+
+
+def match_type(pattern: SewingPattern, reg: Registry | None = None) -> str | None:
+    """The registry type whose panels (names and edge counts) the pattern has exactly."""
+    reg = reg or load_registry()
+    for t in _type_candidates(reg, pattern):
+        entries = reg.types[t]
+        if set(entries) != set(pattern.panels):
+            continue
+        if all(_runs_for(d, len(pattern.panels[p].edges), reg.slots[d["slot"]].n_edges)
+               for p, d in entries.items()):
+            return t
+    return None
+
+
+def slots_of(pattern: SewingPattern, reg: Registry | None = None) -> dict[str, SlotAssignment]:
+    """Map every panel to its slot, or raise UnsupportedPanelError naming each panel that fits none.
+
+    A pattern of a known type maps through that type. Otherwise each panel is matched on
+    its own (name and edge count as in some known type); a panel whose group is then
+    incomplete is unsupported too, since PCA needs every slot of a group.
+    """
+    reg = reg or load_registry()
+    t = match_type(pattern, reg)
+    if t is not None:
+        return {p: SlotAssignment(p, d["slot"], reg.slots[d["slot"]].group,
+                                  _runs_for(d, len(pattern.panels[p].edges),
+                                            reg.slots[d["slot"]].n_edges))
+                for p, d in reg.types[t].items()}
+    found: dict[str, SlotAssignment] = {}
+    bad: list[str] = []
+    for name, panel in pattern.panels.items():
+        options = set()
+        for tname in _type_candidates(reg, pattern):
+            d = reg.types[tname].get(name)
+            if d is None:
+                continue
+            runs = _runs_for(d, len(panel.edges), reg.slots[d["slot"]].n_edges)
+            if runs is not None:
+                options.add((d["slot"], runs))
+        if len({s for s, _ in options}) == 1:
+            slot, runs = sorted(options)[0]
+            found[name] = SlotAssignment(name, slot, reg.slots[slot].group, runs)
+        else:
+            bad.append(name)
+    used = [a.slot for a in found.values()]
+    dupes = {s for s in used if used.count(s) > 1}
+    bad += [a.panel for a in found.values() if a.slot in dupes]
+    present = {a.slot for a in found.values() if a.slot not in dupes}
+    reasons = []
+    for a in list(found.values()):
+        if a.slot in dupes:
+            continue
+        missing = [s for s in reg.groups[a.group] if s not in present]
+        if missing:
+            bad.append(a.panel)
+            reasons.append(f"group '{a.group}' lacks {', '.join(missing)}")
+    if bad:
+        raise UnsupportedPanelError(sorted(set(bad), key=list(pattern.panels).index),
+                                    "; ".join(sorted(set(reasons))))
+    return found
+
+
+def groups_of(pattern: SewingPattern, reg: Registry | None = None) -> list[str]:
+    """The basic panel groups present in the pattern, in registry order."""
+    reg = reg or load_registry()
+    present = {a.group for a in slots_of(pattern, reg).values()}
+    return [g for g in reg.groups if g in present]
+
+
+def supported_panels(pattern: SewingPattern, reg: Registry | None = None
+                     ) -> tuple[dict[str, SlotAssignment], list[str]]:
+    """(assignments, unsupported panel names): like slots_of, but never raises."""
+    try:
+        return slots_of(pattern, reg), []
+    except UnsupportedPanelError as exc:
+        return {}, exc.panels
