@@ -4,7 +4,8 @@ A *slot* is a panel role with a fixed number of slot edges, so that PCA sees the
 `l × m × 2` layout every time; a *basic panel group* is a set of slots that appear
 together. The data lives in `assets/panel_groups.json`; this module only reads it.
 A slot edge may be a run of consecutive panel edges (a skirt side cut at the hip, a
-flared leg, a hood neckline split), listed in the registry's `runs`.
+flared leg, a hood neckline split): the registry lists the vertex id where each slot
+edge starts.
 """
 
 from __future__ import annotations
@@ -88,16 +89,32 @@ def load_registry(path: str | None = None) -> Registry:
     return Registry(groups, titles, slots, types, aliases)
 
 
-def _runs_for(entry: dict, n_panel_edges: int, n_slot_edges: int) -> tuple | None:
-    runs = entry.get("runs")
-    if runs is None:
-        if n_panel_edges != n_slot_edges:
-            return None
-        return tuple((i,) for i in range(n_panel_edges))
-    flat = [e for r in runs for e in r]
-    if sorted(flat) != list(range(n_panel_edges)):
+def _runs_for(entry: dict, panel_edges: list, n_slot_edges: int) -> tuple | None:
+    """Panel edge indices of each slot edge, from the registry's vertex-id `starts`.
+
+    Vertex ids survive the loop rotation that dataset files apply ("normalized edge
+    loops" start at the lowest-left vertex), edge indices do not.
+    """
+    starts = entry.get("starts")
+    if starts is None or len(starts) != n_slot_edges:
         return None
-    return tuple(tuple(r) for r in runs)
+    first = {e.start: i for i, e in enumerate(panel_edges)}
+    if len(first) != len(panel_edges) or not all(v in first for v in starts):
+        return None
+    n = len(panel_edges)
+    runs = []
+    for j, v in enumerate(starts):
+        stop = first[starts[(j + 1) % len(starts)]]
+        i, run = first[v], []
+        while True:
+            run.append(i)
+            i = (i + 1) % n
+            if i == stop or len(run) > n:
+                break
+        runs.append(tuple(run))
+    if sorted(e for r in runs for e in r) != list(range(n)):
+        return None
+    return tuple(runs)
 
 
 def _type_candidates(reg: Registry, pattern: SewingPattern) -> list[str]:
@@ -121,7 +138,7 @@ def match_type(pattern: SewingPattern, reg: Registry | None = None) -> str | Non
         entries = reg.types[t]
         if set(entries) != set(pattern.panels):
             continue
-        if all(_runs_for(d, len(pattern.panels[p].edges), reg.slots[d["slot"]].n_edges)
+        if all(_runs_for(d, pattern.panels[p].edges, reg.slots[d["slot"]].n_edges)
                for p, d in entries.items()):
             return t
     return None
@@ -138,23 +155,37 @@ def slots_of(pattern: SewingPattern, reg: Registry | None = None) -> dict[str, S
     t = match_type(pattern, reg)
     if t is not None:
         return {p: SlotAssignment(p, d["slot"], reg.slots[d["slot"]].group,
-                                  _runs_for(d, len(pattern.panels[p].edges),
+                                                  _runs_for(d, pattern.panels[p].edges,
                                             reg.slots[d["slot"]].n_edges))
                 for p, d in reg.types[t].items()}
     found: dict[str, SlotAssignment] = {}
+
+    def fits(tname: str, name: str) -> SlotAssignment | None:
+        d = reg.types[tname].get(name)
+        if d is None:
+            return None
+        runs = _runs_for(d, pattern.panels[name].edges, reg.slots[d["slot"]].n_edges)
+        return SlotAssignment(name, d["slot"], reg.slots[d["slot"]].group, runs) if runs else None
+
+    # The known type sharing most panels decides the ambiguous names ("front" is a tee
+    # front, a skirt front or a skirt-8 front); leftovers must then fit a single slot.
+    candidates = _type_candidates(reg, pattern)
+    best = max(candidates, key=lambda t: sum(fits(t, n) is not None for n in pattern.panels))
+    for name in pattern.panels:
+        a = fits(best, name)
+        if a is not None:
+            found[name] = a
     bad: list[str] = []
-    for name, panel in pattern.panels.items():
-        options = set()
-        for tname in _type_candidates(reg, pattern):
-            d = reg.types[tname].get(name)
-            if d is None:
-                continue
-            runs = _runs_for(d, len(panel.edges), reg.slots[d["slot"]].n_edges)
-            if runs is not None:
-                options.add((d["slot"], runs))
+    taken = {a.slot for a in found.values()}
+    for name in pattern.panels:
+        if name in found:
+            continue
+        options = {(a.slot, a.runs) for t in candidates if (a := fits(t, name)) is not None
+                   and a.slot not in taken}
         if len({s for s, _ in options}) == 1:
             slot, runs = sorted(options)[0]
             found[name] = SlotAssignment(name, slot, reg.slots[slot].group, runs)
+            taken.add(slot)
         else:
             bad.append(name)
     used = [a.slot for a in found.values()]
