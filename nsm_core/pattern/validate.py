@@ -13,6 +13,7 @@ from .model import EdgeRef, Panel, SewingPattern
 
 STITCH_LENGTH_TOLERANCE = 0.10  # relative length mismatch of a seam before we warn
 MIN_EDGE_LENGTH = 1e-3  # cm
+MAX_COORDINATE = 1e5  # cm; a kilometre-wide panel is a typo, and overflows the geometry
 _OUTLINE_SAMPLES = 12  # per edge, for the self-intersection test
 
 
@@ -61,13 +62,20 @@ def _check_finite(p: Panel) -> list[PatternError]:
     errs: list[PatternError] = []
     if not np.all(np.isfinite(p.vertices)):
         errs.append(GeometryError("vertex coordinates are NaN or infinite", p.name))
+    elif np.abs(p.vertices).max(initial=0.0) > MAX_COORDINATE:
+        errs.append(GeometryError(f"vertex coordinates beyond ±{MAX_COORDINATE:g} cm", p.name))
     if not (np.all(np.isfinite(p.translation)) and np.all(np.isfinite(p.rotation))):
         errs.append(GeometryError("translation/rotation are NaN or infinite", p.name))
+    elif np.abs(p.translation).max() > MAX_COORDINATE:
+        errs.append(GeometryError(f"translation beyond ±{MAX_COORDINATE:g} cm", p.name))
     for i, e in enumerate(p.edges):
         vals = [v for c in e.control for v in (c if isinstance(c, tuple) else (c,))
                 if not isinstance(v, bool)]
-        if not np.all(np.isfinite(np.asarray(vals, dtype=float))):
+        vals = np.asarray(vals, dtype=float)
+        if not np.all(np.isfinite(vals)):
             errs.append(GeometryError("curvature is NaN or infinite", p.name, i))
+        elif np.abs(vals).max(initial=0.0) > MAX_COORDINATE:
+            errs.append(GeometryError("curvature is out of range", p.name, i))
         if e.kind == "circle" and not e.control[0] > 0:
             errs.append(GeometryError("circle radius must be positive", p.name, i))
     return errs
