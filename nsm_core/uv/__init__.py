@@ -1,0 +1,7 @@
+"""UV frames of the slots, mask rasterisation, and baking UV-position / normal maps."""
+
+from .frames import SlotFrame, load_frames, panel_points_in_frame
+from .maps import bake_panel_maps, lookup_positions, rasterize_mask
+
+__all__ = ["SlotFrame", "load_frames", "panel_points_in_frame", "bake_panel_maps",
+           "lookup_positions", "rasterize_mask"]

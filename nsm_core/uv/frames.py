@@ -1,0 +1,97 @@
+"""A fixed affine frame per slot: pattern cm → map texels, resolution-independent.
+
+A frame is a square window `origin + [0, extent]²` cm of the slot's canonical 2D
+layout (clockwise panels mirrored in x, see docs/panel_slots.md). At resolution R the
+texel size is s = extent / R cm; texel (i, j) = row i from the top, column j.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ModelFileError
+from ..pattern.geometry import sample_edge, signed_area
+from ..pattern.model import Panel
+
+FRAMES_PATH = Path(__file__).resolve().parents[2] / "assets" / "uv_frames.json"
+MARGIN = 0.06  # share of the extent left free around the largest panel of a slot
+
+
+@dataclass(frozen=True)
+class SlotFrame:
+    """Square pattern-space window of one slot: lower-left `origin` (2,) cm, side `extent` cm."""
+
+    slot: str
+    origin: tuple[float, float]
+    extent: float
+
+    def cm_per_texel(self, res: int) -> float:
+        """Texel size s in cm at resolution `res`."""
+        return self.extent / res
+
+    def to_texel(self, points: np.ndarray, res: int) -> np.ndarray:
+        """Canonical 2D points (N, 2) cm → continuous texel coords (N, 2) as (col, row)."""
+        p = (np.asarray(points, dtype=np.float64) - self.origin) / self.extent * res
+        return np.stack([p[:, 0], res - p[:, 1]], axis=1)
+
+    def from_texel(self, texel: np.ndarray, res: int) -> np.ndarray:
+        """Continuous texel coords (N, 2) (col, row) → canonical 2D points (N, 2) cm."""
+        t = np.asarray(texel, dtype=np.float64)
+        p = np.stack([t[:, 0], res - t[:, 1]], axis=1) / res * self.extent
+        return p + self.origin
+
+    def to_unit(self, points: np.ndarray) -> np.ndarray:
+        """Canonical 2D points (N, 2) cm → grid_sample coords (N, 2) in [−1, 1] (x right, y down)."""
+        p = (np.asarray(points, dtype=np.float64) - self.origin) / self.extent
+        return np.stack([2 * p[:, 0] - 1, 1 - 2 * p[:, 1]], axis=1)
+
+
+def is_mirrored(panel: Panel) -> bool:
+    """True for a clockwise loop: a panel drawn mirrored, flipped back by its rotation."""
+    pts = np.concatenate([sample_edge(panel, e, 5)[:-1] for e in panel.edges])
+    return signed_area(pts) < 0
+
+
+def panel_points_in_frame(panel: Panel, points: np.ndarray) -> np.ndarray:
+    """Panel-local 2D points (N, 2) cm → the slot's canonical layout (mirrored when clockwise)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    return p * [-1.0, 1.0] if is_mirrored(panel) else p.copy()
+
+
+def fit_frames(outlines: dict[str, list[np.ndarray]], margin: float = MARGIN
+               ) -> dict[str, SlotFrame]:
+    """Frames that hold every canonical outline (K, 2) cm given per slot, with a margin."""
+    frames = {}
+    for slot, polys in outlines.items():
+        pts = np.concatenate(polys)
+        lo, hi = pts.min(0), pts.max(0)
+        extent = float((hi - lo).max()) * (1 + 2 * margin)
+        centre = (lo + hi) / 2
+        origin = centre - extent / 2
+        frames[slot] = SlotFrame(slot, (float(origin[0]), float(origin[1])), extent)
+    return frames
+
+
+def save_frames(frames: dict[str, SlotFrame], path: Path = FRAMES_PATH) -> None:
+    """Write frames as JSON {slot: {origin, extent}}."""
+    from ..pattern.io import atomic_write_text
+
+    data = {s: {"origin": list(f.origin), "extent": f.extent} for s, f in frames.items()}
+    atomic_write_text(path, json.dumps({"units": "cm", "frames": data}, indent=1) + "\n")
+
+
+@lru_cache(maxsize=4)
+def load_frames(path: str | None = None) -> dict[str, SlotFrame]:
+    """The shipped slot frames (`assets/uv_frames.json`)."""
+    p = Path(path) if path else FRAMES_PATH
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))["frames"]
+        return {s: SlotFrame(s, (float(d["origin"][0]), float(d["origin"][1])),
+                             float(d["extent"])) for s, d in data.items()}
+    except (OSError, ValueError, KeyError, TypeError, IndexError) as exc:
+        raise ModelFileError(p, f"cannot read the slot UV frames ({exc})") from None
