@@ -1,0 +1,89 @@
+"""`nsm dataset build | info`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Register `nsm dataset ...`."""
+    p = sub.add_parser("dataset", help="build and inspect the draped-garment dataset")
+    ds = p.add_subparsers(dest="dataset_command", required=True)
+    b = ds.add_parser("build", help="sample, drape and store garments (resumable)")
+    b.add_argument("--out", required=True)
+    b.add_argument("--per-type", type=int, required=True, help="accepted garments per type")
+    b.add_argument("--types", default="base",
+                   help="base | unseen | all | a comma-separated list of types")
+    b.add_argument("--workers", type=int, default=2)
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--edge-length", type=float, default=1.5, help="box-mesh edge length, cm")
+    b.add_argument("--sim-seconds", type=float, default=2.0)
+    b.set_defaults(func=cmd_build)
+    i = ds.add_parser("info", help="counts, reject reasons, sim times, size")
+    i.add_argument("dir")
+    i.add_argument("--json", action="store_true")
+    i.set_defaults(func=cmd_info)
+
+
+def _resolve_types(spec: str) -> list[str]:
+    from .. import templates
+
+    sets = {"base": templates.BASE_TYPES, "unseen": templates.UNSEEN_TYPES,
+            "all": templates.TEMPLATE_TYPES}
+    if spec in sets:
+        return list(sets[spec])
+    types = [t.strip() for t in spec.split(",") if t.strip()]
+    bad = [t for t in types if t not in templates.TEMPLATE_TYPES]
+    if bad:
+        raise SystemExit(f"nsm dataset build: unknown type(s) {', '.join(bad)}")
+    return types
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    """Run the build with a tqdm bar (ETA, accepted/rejected counts)."""
+    from tqdm import tqdm
+
+    from .builder import BuildPlan, run_build
+
+    plan = BuildPlan(Path(args.out), _resolve_types(args.types), args.per_type, args.seed,
+                     args.workers, args.edge_length, args.sim_seconds)
+    bar = tqdm(total=plan.per_type * len(plan.types), desc="dataset", unit="garment")
+
+    def progress(done: int, total: int, summary: str) -> None:
+        bar.n = done
+        bar.set_postfix_str(summary)
+        bar.refresh()
+
+    result = run_build(plan, progress)
+    bar.close()
+    print(json.dumps(result))
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    """Print the datasheet as a table or `--json`."""
+    from .dataset import GarmentDataset
+    from .shards import DatasetError
+
+    try:
+        info = GarmentDataset(args.dir).info()
+    except DatasetError as exc:
+        print(f"error: {exc}")
+        return 1
+    if args.json:
+        print(json.dumps(info, indent=1))
+        return 0
+    g = info["garments"]
+    print(f"{info['root']}: {g['accepted']} accepted of {g['attempted']} "
+          f"(train {g['train']}, test {g['test']}), {info['shards']} shards, {info['size_mb']} MB")
+    print(f"{'type':<26}{'accepted':>9}{'train':>7}{'test':>6}{'rejected':>9}")
+    for t, c in info["types"].items():
+        print(f"{t:<26}{c['accepted']:>9}{c['train']:>7}{c['test']:>6}{c['rejected']:>9}")
+    if info["reject_reasons"]:
+        print("rejected: " + ", ".join(f"{k} {v}" for k, v in info["reject_reasons"].items()))
+    s = info["sim_seconds"]
+    print(f"drape wall time per garment: median {s['median']} s, p95 {s['p95']} s; "
+          f"vertices median {info['vertices']['median']}")
+    return 0

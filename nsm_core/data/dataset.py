@@ -1,0 +1,114 @@
+"""Reading a built dataset: records, the train/test split, and garments with their mesh."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from ..pattern.io import pattern_from_dict
+from ..pattern.model import SewingPattern
+from .shards import SHARD_GLOB, DatasetError, GarmentRecord, faces_digest, read_arrays, read_meta
+
+TRAIN_SHARE = 0.9
+
+
+@dataclass
+class Garment:
+    """A dataset garment: its pattern, draped positions (N, 3) float32 cm and box mesh."""
+
+    record: GarmentRecord
+    pattern: SewingPattern
+    positions: np.ndarray
+    box: object  # nsm_core.drape.BoxMesh
+
+
+class GarmentDataset:
+    """A dataset folder of shards. Split as the paper: per type, the first 90 % of the
+    accepted garments in generation (index) order are train, the rest test."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+        if not self.root.is_dir():
+            raise DatasetError(f"{self.root}: no such dataset folder")
+
+    @cached_property
+    def all_records(self) -> list[GarmentRecord]:
+        """Every attempted garment (accepted or rejected), sorted by type then index."""
+        recs = []
+        for f in sorted(self.root.glob(SHARD_GLOB)):
+            recs.extend(read_meta(f))
+        recs.sort(key=lambda r: (r.type, r.index))
+        by_type: dict[str, list[GarmentRecord]] = {}
+        for r in recs:
+            if r.accepted:
+                by_type.setdefault(r.type, []).append(r)
+        for rs in by_type.values():
+            n_train = int(np.ceil(TRAIN_SHARE * len(rs))) if len(rs) > 1 else len(rs)
+            for i, r in enumerate(rs):
+                r.split = "train" if i < n_train else "test"
+        return recs
+
+    def records(self, split: str | None = None, types: list[str] | None = None
+                ) -> list[GarmentRecord]:
+        """Accepted garments, optionally of one split ('train'/'test') and some types."""
+        return [r for r in self.all_records if r.accepted
+                and (split is None or r.split == split)
+                and (types is None or r.type in types)]
+
+    def load(self, record: GarmentRecord, with_box: bool = True) -> Garment:
+        """Pattern, positions and (rebuilt, checked) box mesh of an accepted garment."""
+        text, pos = read_arrays(self.root / record.shard, record.index)
+        if pos is None:
+            raise DatasetError(f"{record.id} was rejected ({record.reason}); it has no drape")
+        pattern = pattern_from_dict(json.loads(text), name=record.id)
+        box = None
+        if with_box:
+            from ..drape import build_box_mesh
+
+            box = build_box_mesh(pattern, edge_length=record.edge_length)
+            if box.n_vertices != record.n_vertices or faces_digest(box.faces) != record.faces_sha1:
+                raise DatasetError(f"{record.id}: the rebuilt box mesh differs from the one "
+                                   f"that was draped (code changed since the build?)")
+        return Garment(record, pattern, pos, box)
+
+    def info(self) -> dict:
+        """Counts per type and split, reject reasons, sim time median/p95, sizes."""
+        recs = self.all_records
+        types: dict[str, dict] = {}
+        reasons: dict[str, int] = {}
+        for r in recs:
+            t = types.setdefault(r.type, {"attempted": 0, "accepted": 0, "train": 0, "test": 0,
+                                          "rejected": 0})
+            t["attempted"] += 1
+            if r.accepted:
+                t["accepted"] += 1
+                t[r.split] += 1
+            else:
+                t["rejected"] += 1
+                key = r.reason.split(":")[0]
+                reasons[key] = reasons.get(key, 0) + 1
+        acc = [r for r in recs if r.accepted]
+        sim = np.array([r.stats.get("wall_s", np.nan) for r in recs if "wall_s" in r.stats])
+        nv = np.array([r.n_vertices for r in acc])
+        size = sum(f.stat().st_size for f in self.root.glob(SHARD_GLOB))
+
+        def pct(a, q):
+            return round(float(np.percentile(a, q)), 3) if len(a) else None
+
+        return {
+            "root": str(self.root),
+            "garments": {"attempted": len(recs), "accepted": len(acc),
+                         "train": sum(r.split == "train" for r in acc),
+                         "test": sum(r.split == "test" for r in acc)},
+            "types": dict(sorted(types.items())),
+            "reject_reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
+            "sim_seconds": {"median": pct(sim, 50), "p95": pct(sim, 95)},
+            "vertices": {"median": pct(nv, 50), "min": int(nv.min()) if len(nv) else None,
+                         "max": int(nv.max()) if len(nv) else None},
+            "shards": len(list(self.root.glob(SHARD_GLOB))),
+            "size_mb": round(size / 2**20, 2),
+        }

@@ -1,0 +1,126 @@
+"""Dataset shards on disk: compressed .npz files of draped garments, written atomically.
+
+A shard holds up to `SHARD_SIZE` consecutive garment indices of one type. `meta` is a
+JSON list with one entry per attempted garment (accepted or not, with the reason);
+accepted garments also carry `pos_<i>`: draped vertex positions quantised to
+1/POS_SCALE cm as int16, and every garment its pattern JSON as `pattern_<i>`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import NSMError
+
+SHARD_SIZE = 10
+POS_SCALE = 20.0  # int16 steps per cm: 0.05 cm resolution, ±1638 cm range
+SHARD_GLOB = "shard_*.npz"
+
+
+class DatasetError(NSMError):
+    """A dataset folder or shard is missing, corrupt or inconsistent."""
+
+
+@dataclass
+class GarmentRecord:
+    """One attempted garment: identity, verdict, sim statistics, and where its arrays are."""
+
+    type: str
+    index: int
+    seed: list[int]
+    accepted: bool
+    reason: str
+    stats: dict[str, Any] = field(default_factory=dict)
+    n_vertices: int = 0
+    faces_sha1: str = ""
+    edge_length: float = 1.5
+    shard: str = ""
+    split: str = ""
+
+    @property
+    def id(self) -> str:
+        """Stable garment id, e.g. 'tee_00042'."""
+        return f"{self.type}_{self.index:05d}"
+
+
+def shard_name(garment_type: str, k: int) -> str:
+    """File name of shard k of a type."""
+    return f"shard_{garment_type}_{k:04d}.npz"
+
+
+def faces_digest(faces: np.ndarray) -> str:
+    """SHA-1 of a face array (int64), to check a rebuilt box mesh is the same mesh."""
+    return hashlib.sha1(np.ascontiguousarray(faces, dtype=np.int64).tobytes()).hexdigest()
+
+
+def encode_positions(pos: np.ndarray) -> np.ndarray:
+    """(N, 3) cm → int16 steps of 1/POS_SCALE cm."""
+    q = np.round(np.asarray(pos, dtype=np.float64) * POS_SCALE)
+    if np.abs(q).max(initial=0) > np.iinfo(np.int16).max:
+        raise DatasetError("draped positions out of the int16 range")
+    return q.astype(np.int16)
+
+
+def decode_positions(q: np.ndarray) -> np.ndarray:
+    """int16 steps → (N, 3) float32 cm."""
+    return q.astype(np.float32) / POS_SCALE
+
+
+def write_shard(path: Path, records: list[GarmentRecord], patterns: dict[int, str],
+                positions: dict[int, np.ndarray]) -> None:
+    """Write one shard atomically (temp file + rename): a killed run leaves no half shard."""
+    arrays: dict[str, np.ndarray] = {}
+    meta = []
+    for r in records:
+        d = {k: v for k, v in vars(r).items() if k not in ("shard", "split")}
+        meta.append(d)
+        if r.index in patterns:
+            arrays[f"pattern_{r.index}"] = np.frombuffer(patterns[r.index].encode(), np.uint8)
+        if r.accepted:
+            arrays[f"pos_{r.index}"] = encode_positions(positions[r.index])
+    arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
+    fd, tmp = tempfile.mkstemp(prefix=".shard.", suffix=".npz.tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **arrays)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def read_meta(path: Path) -> list[GarmentRecord]:
+    """The records of one shard (metadata only)."""
+    try:
+        with np.load(path) as z:
+            meta = json.loads(z["meta"].tobytes().decode())
+    except (OSError, ValueError, KeyError, EOFError) as exc:
+        raise DatasetError(f"{path}: unreadable shard ({exc})") from None
+    out = []
+    for d in meta:
+        r = GarmentRecord(**d)
+        r.shard = path.name
+        out.append(r)
+    return out
+
+
+def read_arrays(path: Path, index: int) -> tuple[str, np.ndarray | None]:
+    """(pattern JSON text, draped positions (N, 3) float32 cm or None) of one garment."""
+    try:
+        with np.load(path) as z:
+            text = z[f"pattern_{index}"].tobytes().decode()
+            pos = decode_positions(z[f"pos_{index}"]) if f"pos_{index}" in z.files else None
+    except (OSError, ValueError, KeyError) as exc:
+        raise DatasetError(f"{path}: garment {index} unreadable ({exc})") from None
+    return text, pos

@@ -1,0 +1,66 @@
+"""Per-slot masks and UV-position / normal maps of a whole draped garment."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..panels import slots_of
+from ..pattern.geometry import panel_outline
+from ..pattern.model import SewingPattern
+from .frames import SlotFrame, load_frames, panel_points_in_frame
+from .maps import bake_panel_maps, rasterize_mask
+
+OUTLINE_SAMPLES = 32  # points per edge when rasterising a mask
+
+
+@dataclass
+class SlotMaps:
+    """One slot of one garment at resolution R: mask (R, R) bool, position and normal
+    maps (R, R, 3) float32 (cm / unit), zero where the mask is 0."""
+
+    slot: str
+    panel: str
+    mask: np.ndarray
+    position: np.ndarray
+    normal: np.ndarray | None
+
+
+def pattern_masks(pattern: SewingPattern, res: int, frames: dict[str, SlotFrame] | None = None
+                  ) -> dict[str, np.ndarray]:
+    """(R, R) bool mask per slot, rasterised from the pattern's real outlines."""
+    frames = frames or load_frames()
+    out = {}
+    for name, a in slots_of(pattern).items():
+        panel = pattern.panels[name]
+        pts = panel_points_in_frame(panel, panel_outline(panel, OUTLINE_SAMPLES))
+        out[a.slot] = rasterize_mask(frames[a.slot].to_texel(pts, res), res)
+    return out
+
+
+def _vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals (V, 3) of a triangle mesh."""
+    fn = np.cross(positions[faces[:, 1]] - positions[faces[:, 0]],
+                  positions[faces[:, 2]] - positions[faces[:, 0]])
+    vn = np.zeros_like(positions)
+    for k in range(3):
+        np.add.at(vn, faces[:, k], fn)
+    return vn / np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-12)
+
+
+def bake_garment(pattern: SewingPattern, box, positions: np.ndarray, res: int,
+                 frames: dict[str, SlotFrame] | None = None, normals: bool = True
+                 ) -> dict[str, SlotMaps]:
+    """Bake every slot of a draped garment: `box` its BoxMesh, positions (N, 3) cm."""
+    frames = frames or load_frames()
+    masks = pattern_masks(pattern, res, frames)
+    out = {}
+    for name, a in slots_of(pattern).items():
+        pos3, uv2, faces = box.panel_mesh(name, positions)
+        panel = pattern.panels[name]
+        tex = frames[a.slot].to_texel(panel_points_in_frame(panel, uv2), res)
+        vn = _vertex_normals(pos3, faces) if normals else None
+        pmap, nmap = bake_panel_maps(tex, faces, pos3, masks[a.slot], vn)
+        out[a.slot] = SlotMaps(a.slot, name, masks[a.slot], pmap, nmap)
+    return out
