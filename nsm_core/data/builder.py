@@ -17,8 +17,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .shards import (SHARD_GLOB, SHARD_SIZE, GarmentRecord, faces_digest, read_meta,
-                     shard_name, write_shard)
+from .shards import (
+    SHARD_GLOB,
+    SHARD_SIZE,
+    GarmentRecord,
+    faces_digest,
+    read_meta,
+    shard_name,
+    write_shard,
+)
 
 MAX_SHARDS_PER_TYPE = 400  # a type whose drapes keep failing must not loop forever
 

@@ -34,7 +34,7 @@ class Edge:
     control: tuple = ()
     label: str = ""
 
-    def copy(self) -> "Edge":
+    def copy(self) -> Edge:
         """A deep copy."""
         return Edge(self.start, self.end, self.kind, copy.deepcopy(self.control), self.label)
 
@@ -59,7 +59,7 @@ class Panel:
         self.translation = np.asarray(self.translation, dtype=np.float64).reshape(3)
         self.rotation = np.asarray(self.rotation, dtype=np.float64).reshape(3)
 
-    def copy(self) -> "Panel":
+    def copy(self) -> Panel:
         """A deep copy."""
         return Panel(self.name, self.vertices.copy(), [e.copy() for e in self.edges],
                      self.translation.copy(), self.rotation.copy(), self.label)
@@ -85,7 +85,7 @@ class Stitch:
         """Both sides, (a, b)."""
         return self.a, self.b
 
-    def copy(self) -> "Stitch":
+    def copy(self) -> Stitch:
         """A copy (EdgeRefs are immutable)."""
         return Stitch(self.a, self.b, self.right_wrong)
 
@@ -112,7 +112,7 @@ class SewingPattern:
         """Panel names in their file/display order."""
         return list(self.panels)
 
-    def copy(self) -> "SewingPattern":
+    def copy(self) -> SewingPattern:
         """A deep copy: edits on it never touch this pattern."""
         return SewingPattern(
             name=self.name,

@@ -6,8 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import (EmptyPatternError, GeometryError, LoopError, PatternError,
-                      StitchError)
+from ..errors import EmptyPatternError, GeometryError, LoopError, PatternError, StitchError
 from .geometry import edge_length, sample_edge
 from .model import EdgeRef, Panel, SewingPattern
 

@@ -6,8 +6,15 @@ import numpy as np
 import pytest
 
 from nsm_core.pattern import Edge, Panel, edge_length, place_points, rotation_matrix, sample_edge
-from nsm_core.pattern.geometry import (abs_to_rel, arc_geometry, euler_from_matrix,
-                                       evaluate_edge, panel_outline, rel_to_abs, signed_area)
+from nsm_core.pattern.geometry import (
+    abs_to_rel,
+    arc_geometry,
+    euler_from_matrix,
+    evaluate_edge,
+    panel_outline,
+    rel_to_abs,
+    signed_area,
+)
 
 from .patterns import curvy_panel
 

@@ -8,8 +8,18 @@ import numpy as np
 import pytest
 
 from nsm_core.errors import PatternFormatError
-from nsm_core.pattern import (Edge, EdgeRef, Panel, SewingPattern, Stitch, load_pattern,
-                              pattern_from_dict, pattern_to_dict, save_pattern, validate)
+from nsm_core.pattern import (
+    Edge,
+    EdgeRef,
+    Panel,
+    SewingPattern,
+    Stitch,
+    load_pattern,
+    pattern_from_dict,
+    pattern_to_dict,
+    save_pattern,
+    validate,
+)
 
 from ..conftest import reference_files
 from .patterns import curvy_panel, two_squares

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nsm_core.errors import (EmptyPatternError, GeometryError, LoopError, PatternError,
-                             StitchError)
+from nsm_core.errors import EmptyPatternError, GeometryError, LoopError, PatternError, StitchError
 from nsm_core.pattern import Edge, EdgeRef, SewingPattern, Stitch, find_problems, validate
 
 from .patterns import two_squares

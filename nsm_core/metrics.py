@@ -1,0 +1,75 @@
+"""Garment accuracy in cm: Chamfer distance, point-to-surface distance, and MGLE.
+
+MGLE (the NSM paper's mean geodesic length error): K corresponding points on the two
+garments (same panel, same 2D pattern position), heat-method geodesic distances between
+every pair on each mesh (Crane et al. 2017, via potpourri3d), mean absolute difference.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
+
+N_SAMPLES = 20000
+MGLE_POINTS = 20
+
+
+def sample_surface(mesh: trimesh.Trimesh, n: int = N_SAMPLES, seed: int = 0) -> np.ndarray:
+    """n points (n, 3) cm uniformly on the surface, reproducibly."""
+    pts, _ = trimesh.sample.sample_surface(mesh, n, seed=seed)
+    return np.asarray(pts)
+
+
+def chamfer(a: trimesh.Trimesh, b: trimesh.Trimesh, n: int = N_SAMPLES, seed: int = 0) -> float:
+    """Symmetric Chamfer distance, cm: mean of the two directed mean nearest distances."""
+    pa, pb = sample_surface(a, n, seed), sample_surface(b, n, seed + 1)
+    da = cKDTree(pb).query(pa)[0]
+    db = cKDTree(pa).query(pb)[0]
+    return float(0.5 * (da.mean() + db.mean()))
+
+
+def point_to_surface(pred: trimesh.Trimesh, gt: trimesh.Trimesh, n: int = 5000,
+                     seed: int = 0) -> float:
+    """Mean distance, cm, from points sampled on `pred` to the surface of `gt`."""
+    pts = sample_surface(pred, n, seed)
+    _, dist, _ = trimesh.proximity.closest_point(gt, pts)
+    return float(np.mean(dist))
+
+
+def _geodesics(mesh: trimesh.Trimesh, sources: np.ndarray) -> np.ndarray:
+    """(K, K) heat-method geodesic distances between source vertices, cm."""
+    import potpourri3d as pp3d
+
+    solver = pp3d.MeshHeatMethodDistanceSolver(np.asarray(mesh.vertices, dtype=np.float64),
+                                               np.asarray(mesh.faces, dtype=np.int64))
+    d = np.stack([solver.compute_distance(int(s))[sources] for s in sources])
+    return 0.5 * (d + d.T)  # the heat method is not exactly symmetric
+
+
+def corresponding_vertices(pred_panel: np.ndarray, pred_uv: np.ndarray, gt_panel: np.ndarray,
+                           gt_uv: np.ndarray, k: int = MGLE_POINTS, seed: int = 0
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """K vertex pairs (pred index, gt index) at the same panel and nearest 2D pattern point."""
+    rng = np.random.default_rng(seed)
+    common = np.intersect1d(np.unique(pred_panel), np.unique(gt_panel))
+    cand = np.nonzero(np.isin(pred_panel, common))[0]
+    if len(cand) < 2:
+        raise ValueError("the two garments share no panel")
+    pick = rng.choice(cand, size=min(k, len(cand)), replace=False)
+    gt_idx = np.empty(len(pick), dtype=np.int64)
+    for j, i in enumerate(pick):
+        on = np.nonzero(gt_panel == pred_panel[i])[0]
+        gt_idx[j] = on[np.argmin(np.linalg.norm(gt_uv[on] - pred_uv[i], axis=1))]
+    return pick, gt_idx
+
+
+def mgle(pred: trimesh.Trimesh, pred_panel: np.ndarray, pred_uv: np.ndarray,
+         gt: trimesh.Trimesh, gt_panel: np.ndarray, gt_uv: np.ndarray,
+         k: int = MGLE_POINTS, seed: int = 0) -> float:
+    """Mean geodesic length error, cm, over the K·(K−1)/2 pairs of corresponding points."""
+    ip, ig = corresponding_vertices(pred_panel, pred_uv, gt_panel, gt_uv, k, seed)
+    dp = _geodesics(pred, ip)
+    dg = _geodesics(gt, ig)
+    iu = np.triu_indices(len(ip), 1)
+    return float(np.mean(np.abs(dp[iu] - dg[iu])))

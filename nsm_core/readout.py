@@ -1,0 +1,172 @@
+"""Readout (the paper's appendix): UV-position maps + pattern outlines + stitches → one mesh.
+
+Per panel: texel centres inside the outline become inner vertices, each edge gets a fixed
+number of boundary samples (the same on both sides of a stitch), a constrained Delaunay
+triangulation joins them in 2D, and every vertex takes its 3D position by bilinear
+lookup in the panel's map. Seam strips then join the samples of every stitched pair,
+so the garment is one connected mesh with no gaps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import triangle
+import trimesh
+from scipy import ndimage
+
+from .panels import slots_of
+from .pattern.geometry import edge_length, sample_edge
+from .pattern.model import EdgeRef, SewingPattern
+from .uv.frames import SlotFrame, load_frames, panel_points_in_frame
+from .uv.maps import extend_map, lookup_positions
+
+MIN_EDGE_SAMPLES = 3
+
+
+@dataclass
+class ReadoutMesh:
+    """The read-out garment: `mesh` (trimesh, cm) plus per-vertex `panel_id` (V,),
+    `slot_id` (V,) (index into registry slot order), `uv` (V, 2) panel-local pattern cm,
+    and `seam_pairs` (K, 2) vertex index pairs that a stitch joins."""
+
+    mesh: trimesh.Trimesh
+    panel_id: np.ndarray
+    slot_id: np.ndarray
+    uv: np.ndarray
+    seam_pairs: np.ndarray
+    panel_names: list[str]
+
+
+def _edge_counts(pattern: SewingPattern, spacing: float) -> dict[EdgeRef, int]:
+    """Boundary samples per edge (endpoints included): equal across each stitch."""
+    counts = {}
+    for name, p in pattern.panels.items():
+        for i, e in enumerate(p.edges):
+            counts[EdgeRef(name, i)] = max(MIN_EDGE_SAMPLES,
+                                           int(np.ceil(edge_length(p, e) / spacing)) + 1)
+    for s in pattern.stitches:
+        n = max(counts[s.a], counts[s.b])
+        counts[s.a] = counts[s.b] = n
+    return counts
+
+
+def _panel_mesh(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.ndarray,
+                counts: dict[EdgeRef, int], grid_step: int):
+    """2D vertices (panel-local cm), faces wound like the loop, and the boundary index of
+    each edge's samples (start..end inclusive)."""
+    panel = pattern.panels[name]
+    res = mask.shape[0]
+    boundary, edge_idx = [], []
+    for i, e in enumerate(panel.edges):
+        pts = sample_edge(panel, e, counts[EdgeRef(name, i)])
+        start = sum(len(b) for b in boundary)
+        boundary.append(pts[:-1])
+        edge_idx.append(np.arange(start, start + len(pts)))
+    bnd = np.concatenate(boundary)
+    nb = len(bnd)
+    edge_idx = [np.where(ix == nb, 0, ix) for ix in edge_idx]  # last sample closes the loop
+    # Inner vertices: texel centres of the mask, one texel in from its edge (no slivers
+    # against the boundary samples) and inside this outline (the mask may come from PCA).
+    canon_bnd = panel_points_in_frame(panel, bnd)
+    inner_mask = ndimage.binary_erosion(mask)
+    if grid_step > 1:
+        sub = np.zeros_like(inner_mask)
+        sub[::grid_step, ::grid_step] = True
+        inner_mask &= sub
+    rows, cols = np.nonzero(inner_mask)
+    cand = frame.from_texel(np.stack([cols + 0.5, rows + 0.5], 1), res)
+    if len(cand):
+        from matplotlib.path import Path as MplPath
+
+        cand = cand[MplPath(canon_bnd).contains_points(cand, radius=-0.3 * frame.cm_per_texel(res))]
+    inner = panel_points_in_frame(panel, cand)  # mirroring is its own inverse
+    verts = np.concatenate([bnd, inner]) if len(inner) else bnd
+    seg = np.stack([np.arange(nb), (np.arange(nb) + 1) % nb], 1)
+    t = triangle.triangulate({"vertices": verts, "segments": seg}, "pQ")
+    if len(t["vertices"]) != len(verts):
+        # Triangle added Steiner points on crossing segments: keep its vertex list.
+        verts = t["vertices"]
+    faces = t["triangles"].astype(np.int64)
+    # Wind faces like the panel loop (outward normals for CCW-from-outside loops).
+    v = verts[faces]
+    area = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    ccw = np.sum(bnd[:, 0] * np.roll(bnd[:, 1], -1) - np.roll(bnd[:, 0], -1) * bnd[:, 1]) > 0
+    flip = (area < 0) if ccw else (area > 0)
+    faces[flip] = faces[flip][:, ::-1]
+    return verts, faces, edge_idx
+
+
+def _strip(ia: np.ndarray, ib: np.ndarray) -> np.ndarray:
+    """Triangles (2(n−1), 3) joining two equally long vertex index polylines.
+
+    `ia` runs along its panel's loop, `ib` against its own: the strip then takes each
+    boundary edge in the opposite direction to the panel face beside it, which keeps
+    the orientation consistent across the seam.
+    """
+    tris = []
+    for k in range(len(ia) - 1):
+        tris.append([ia[k + 1], ia[k], ib[k]])
+        tris.append([ia[k + 1], ib[k], ib[k + 1]])
+    return np.array(tris, dtype=np.int64).reshape(-1, 3)
+
+
+def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str, np.ndarray],
+            frames: dict[str, SlotFrame] | None = None, spacing: float | None = None,
+            grid_step: int = 1) -> ReadoutMesh:
+    """One mesh (cm) from per-slot position maps (R, R, 3) and masks (R, R) of a pattern.
+
+    `spacing` (cm) sets boundary sampling (default: one texel of the coarsest slot frame).
+    Panels without a map are left out (with their seams).
+    """
+    from .panels import load_registry
+
+    frames = frames or load_frames()
+    reg = load_registry()
+    slot_index = {s: i for i, s in enumerate(reg.slot_names)}
+    assign = slots_of(pattern)
+    res = next(iter(maps.values())).shape[0]
+    if spacing is None:
+        spacing = max(frames[a.slot].cm_per_texel(res) for a in assign.values())
+    counts = _edge_counts(pattern, spacing)
+    names = list(pattern.panels)
+    all_v, all_f, pid, sid, uvs = [], [], [], [], []
+    edge_vertices: dict[EdgeRef, np.ndarray] = {}
+    offset = 0
+    for name in names:
+        a = assign.get(name)
+        if a is None or a.slot not in maps:
+            continue
+        frame = frames[a.slot]
+        verts2, faces, edge_idx = _panel_mesh(pattern, name, frame, masks[a.slot], counts,
+                                              grid_step)
+        tex = frame.to_texel(panel_points_in_frame(pattern.panels[name], verts2), res)
+        ext = extend_map(np.asarray(maps[a.slot], dtype=np.float64), masks[a.slot])
+        pos = lookup_positions(ext, tex)
+        all_v.append(pos)
+        all_f.append(faces + offset)
+        pid.append(np.full(len(pos), names.index(name)))
+        sid.append(np.full(len(pos), slot_index[a.slot]))
+        uvs.append(verts2)
+        for i, ix in enumerate(edge_idx):
+            edge_vertices[EdgeRef(name, i)] = ix + offset
+        offset += len(pos)
+    if not all_v:
+        raise ValueError("no panel of the pattern has a map to read out")
+    V = np.concatenate(all_v)
+    seam_faces, pairs = [], []
+    for s in pattern.stitches:
+        if s.a not in edge_vertices or s.b not in edge_vertices:
+            continue
+        ia, ib = edge_vertices[s.a], edge_vertices[s.b]
+        fwd = np.linalg.norm(V[ia] - V[ib], axis=1).sum()
+        rev = np.linalg.norm(V[ia] - V[ib[::-1]], axis=1).sum()
+        if rev <= fwd:
+            ib = ib[::-1]
+        seam_faces.append(_strip(ia, ib))
+        pairs.append(np.stack([ia, ib], 1))
+    F = np.concatenate(all_f + seam_faces)
+    mesh = trimesh.Trimesh(vertices=V, faces=F, process=False)
+    return ReadoutMesh(mesh, np.concatenate(pid), np.concatenate(sid), np.concatenate(uvs),
+                       np.concatenate(pairs) if pairs else np.zeros((0, 2), np.int64), names)
