@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import time
 import traceback
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +20,7 @@ import numpy as np
 from .shards import (
     SHARD_GLOB,
     SHARD_SIZE,
+    DatasetError,
     GarmentRecord,
     faces_digest,
     read_meta,
@@ -41,6 +42,25 @@ class BuildPlan:
     workers: int = 2
     edge_length: float = 1.5
     sim_seconds: float = 2.0
+    shard_size: int = SHARD_SIZE
+
+
+class _InlinePool:
+    """A stand-in for ProcessPoolExecutor that runs each job at submit time."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def submit(self, fn, *args) -> Future:
+        fut: Future = Future()
+        try:
+            fut.set_result(fn(*args))
+        except BaseException as exc:
+            fut.set_exception(exc)
+        return fut
 
 
 _WORKER: dict = {}
@@ -107,10 +127,10 @@ def simulate_garment(garment_type: str, index: int, seed: int, edge_length: floa
 
 
 def build_shard(out: str, garment_type: str, k: int, seed: int, edge_length: float,
-                sim_seconds: float) -> list[GarmentRecord]:
+                sim_seconds: float, shard_size: int = SHARD_SIZE) -> list[GarmentRecord]:
     """Drape the garments of shard k of a type and write the shard; returns its records."""
     records, patterns, positions = [], {}, {}
-    for i in range(k * SHARD_SIZE, (k + 1) * SHARD_SIZE):
+    for i in range(k * shard_size, (k + 1) * shard_size):
         rec, text, pos = simulate_garment(garment_type, i, seed, edge_length, sim_seconds)
         records.append(rec)
         if text is not None:
@@ -138,16 +158,25 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
     `progress(accepted_total, target_total, summary: str)` is called after each shard.
     """
     plan.out.mkdir(parents=True, exist_ok=True)
-    (plan.out / "build.json").write_text(json.dumps({
-        "seed": plan.seed, "edge_length": plan.edge_length, "sim_seconds": plan.sim_seconds,
-        "shard_size": SHARD_SIZE, "per_type": plan.per_type, "types": plan.types}, indent=1))
+    settings = {"seed": plan.seed, "edge_length": plan.edge_length,
+                "sim_seconds": plan.sim_seconds, "shard_size": plan.shard_size}
+    info_path = plan.out / "build.json"
+    if info_path.exists():
+        old = json.loads(info_path.read_text())
+        clash = {k: (old.get(k), v) for k, v in settings.items() if old.get(k) != v}
+        if clash:
+            # Mixing settings would make shards that are not the same dataset.
+            raise DatasetError(f"{plan.out} was built with other settings: "
+                               + ", ".join(f"{k} {a} (now {b})" for k, (a, b) in clash.items()))
+    info_path.write_text(json.dumps({**settings, "per_type": plan.per_type,
+                                     "types": plan.types}, indent=1))
     accepted = {t: 0 for t in plan.types}
     rejected: dict[str, int] = {}
     done_shards: dict[str, set[int]] = {t: set() for t in plan.types}
     for r in existing_records(plan.out):
         if r.type not in accepted:
             continue
-        done_shards[r.type].add(r.index // SHARD_SIZE)
+        done_shards[r.type].add(r.index // plan.shard_size)
         if r.accepted:
             accepted[r.type] += 1
         else:
@@ -171,7 +200,7 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
         # The type furthest from its target goes next, so every type fills up together.
         best, best_share = None, None
         for t in plan.types:
-            expect = accepted[t] + inflight_count[t] * SHARD_SIZE * 0.8
+            expect = accepted[t] + inflight_count[t] * plan.shard_size * 0.8
             if expect >= plan.per_type:
                 continue
             while next_k[t] in done_shards[t]:
@@ -185,7 +214,9 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
 
     if progress:
         progress(done_total(), target_total, summary())
-    with ProcessPoolExecutor(max_workers=plan.workers) as pool:
+    # One worker runs in this process: simpler to debug, and what the tests use.
+    pool = ProcessPoolExecutor(max_workers=plan.workers) if plan.workers > 1 else _InlinePool()
+    with pool:
         while True:
             while len(inflight) < plan.workers:
                 t = pick()
@@ -194,7 +225,7 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
                 k = next_k[t]
                 done_shards[t].add(k)
                 fut = pool.submit(build_shard, str(plan.out), t, k, plan.seed,
-                                  plan.edge_length, plan.sim_seconds)
+                                  plan.edge_length, plan.sim_seconds, plan.shard_size)
                 inflight[fut] = t
                 inflight_count[t] += 1
             if not inflight:

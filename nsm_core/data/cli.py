@@ -20,6 +20,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--edge-length", type=float, default=1.5, help="box-mesh edge length, cm")
     b.add_argument("--sim-seconds", type=float, default=2.0)
+    b.add_argument("--shard-size", type=int, default=10, help="garments per shard file")
     b.set_defaults(func=cmd_build)
     i = ds.add_parser("info", help="counts, reject reasons, sim times, size")
     i.add_argument("dir")
@@ -48,7 +49,7 @@ def cmd_build(args: argparse.Namespace) -> int:
     from .builder import BuildPlan, run_build
 
     plan = BuildPlan(Path(args.out), _resolve_types(args.types), args.per_type, args.seed,
-                     args.workers, args.edge_length, args.sim_seconds)
+                     args.workers, args.edge_length, args.sim_seconds, args.shard_size)
     bar = tqdm(total=plan.per_type * len(plan.types), desc="dataset", unit="garment")
 
     def progress(done: int, total: int, summary: str) -> None:

@@ -1,0 +1,93 @@
+"""Dataset builder: resumable shards, no duplicates, rejects recorded with their reason."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from nsm_core.data import GarmentDataset
+from nsm_core.data import builder as builder_mod
+from nsm_core.data.builder import BuildPlan, run_build
+from nsm_core.data.shards import GarmentRecord, decode_positions, encode_positions
+
+from .patterns import two_squares
+
+
+def _fake_simulate(garment_type, index, seed, edge_length, sim_seconds):
+    """A stand-in drape: garment 3 of every type is rejected, the rest accepted."""
+    rec = GarmentRecord(garment_type, index, [seed, 0, index], index % 4 != 3,
+                        "ok" if index % 4 != 3 else "slid down: top edge dropped 20 cm",
+                        {"wall_s": 0.01 * (index + 1)}, 5, "x", edge_length)
+    pos = np.full((5, 3), float(index), dtype=np.float32) if rec.accepted else None
+    return rec, '{"pattern": {"panels": {}}}', pos
+
+
+class _Stop(Exception):
+    pass
+
+
+def test_interrupted_build_resumes_without_duplicates(tmp_path, monkeypatch):
+    monkeypatch.setattr(builder_mod, "simulate_garment", _fake_simulate)
+    plan = BuildPlan(tmp_path, ["tee", "skirt_2_panels"], per_type=6, workers=1, shard_size=2)
+    calls = []
+
+    def stop_after_two(done, total, summary):
+        calls.append(done)
+        if len(calls) == 3:  # the initial call, then two finished shards
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        run_build(plan, stop_after_two)
+    assert len(list(tmp_path.glob("shard_*.npz"))) == 2
+    result = run_build(plan)
+    assert result["accepted"] == {"tee": 6, "skirt_2_panels": 6}
+    ds = GarmentDataset(tmp_path)
+    ids = [r.id for r in ds.all_records]
+    assert len(ids) == len(set(ids))
+    per_type = {t: sorted(r.index for r in ds.all_records if r.type == t)
+                for t in plan.types}
+    assert per_type["tee"] == list(range(len(per_type["tee"])))
+    info = ds.info()
+    assert info["types"]["tee"]["accepted"] == 6 and info["types"]["tee"]["rejected"] == 2
+    assert info["reject_reasons"] == {"slid down": 4}
+    # The paper's split: the first 90 % of each type in generation order are train.
+    tee = ds.records(types=["tee"])
+    assert [r.split for r in tee] == ["train"] * 6 and info["garments"]["test"] == 0
+    # A rerun with other settings refuses to mix them into the same folder.
+    with pytest.raises(Exception, match="other settings"):
+        run_build(BuildPlan(tmp_path, ["tee"], 6, workers=1, shard_size=3))
+
+
+def test_split_puts_the_last_tenth_in_test(tmp_path, monkeypatch):
+    monkeypatch.setattr(builder_mod, "simulate_garment", _fake_simulate)
+    run_build(BuildPlan(tmp_path, ["tee"], per_type=20, workers=1, shard_size=4))
+    recs = GarmentDataset(tmp_path).records(types=["tee"])
+    assert len(recs) >= 20
+    test = [r for r in recs if r.split == "test"]
+    assert len(test) == len(recs) - int(np.ceil(0.9 * len(recs)))
+    assert min(r.index for r in test) > max(r.index for r in recs if r.split == "train")
+
+
+def test_unsupported_and_failing_garments_are_rejected_with_reasons(monkeypatch):
+    import nsm_core.drape as drape
+    from nsm_core import templates
+
+    monkeypatch.setattr(templates, "sample", lambda t, rng: two_squares())
+    rec, text, pos = builder_mod.simulate_garment("tee", 0, 0, 1.5, 1.0)
+    assert not rec.accepted and rec.reason.startswith("unsupported:") and pos is None
+    assert text is not None  # the pattern is kept so the reject can be inspected
+
+    def boom(*a, **k):
+        raise FloatingPointError("solver blew up")
+
+    monkeypatch.setattr(templates, "sample", lambda t, rng: templates.default_pattern(t))
+    monkeypatch.setattr(builder_mod, "_worker_state", lambda: {"body": None, "sdf": None})
+    monkeypatch.setattr(drape, "drape_pattern", boom)
+    rec, _, pos = builder_mod.simulate_garment("tee", 1, 0, 1.5, 1.0)
+    assert not rec.accepted and "solver blew up" in rec.reason and pos is None
+
+
+def test_positions_quantisation_round_trip():
+    pos = np.random.default_rng(0).uniform(-100, 200, (50, 3))
+    back = decode_positions(encode_positions(pos))
+    assert np.abs(back - pos).max() <= 0.5 / 20 + 1e-6
