@@ -1,7 +1,8 @@
 """Build the T-pose body assets from the Anny body model: `python -m nsm_core.body.build`.
 
-Needs the optional `anny` package (and pyvista/vtk for decimation, the distance grid and
-the preview render). The app and the tests only read what this writes to `assets/body/`.
+Needs the optional `anny` package and VTK (decimation, the distance grid); the preview
+render comes from `tools/render.py` (pyvista). The app and the tests only read what this
+writes to `assets/body/`.
 """
 
 from __future__ import annotations
@@ -149,18 +150,34 @@ def to_our_frame(points_m: np.ndarray, floor_m: float) -> np.ndarray:
 
 
 def _polydata(mesh: trimesh.Trimesh):
-    """The mesh as a pyvista PolyData (VTK wants a cell-size prefix per face)."""
-    import pyvista as pv
+    """The mesh as a vtkPolyData (plain VTK: nsm_core does not use pyvista)."""
+    import vtk
+    from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray
 
-    cells = np.hstack([np.full((len(mesh.faces), 1), 3), mesh.faces]).ravel()
-    return pv.PolyData(np.asarray(mesh.vertices, dtype=np.float64), cells)
+    points = vtk.vtkPoints()
+    points.SetData(numpy_to_vtk(np.asarray(mesh.vertices, dtype=np.float64), deep=True))
+    cells = np.hstack([np.full((len(mesh.faces), 1), 3), mesh.faces]).astype(np.int64).ravel()
+    polys = vtk.vtkCellArray()
+    polys.SetCells(len(mesh.faces), numpy_to_vtkIdTypeArray(cells, deep=True))
+    poly = vtk.vtkPolyData()
+    poly.SetPoints(points)
+    poly.SetPolys(polys)
+    return poly
 
 
 def decimate(mesh: trimesh.Trimesh, faces: int) -> trimesh.Trimesh:
     """Quadric-decimate `mesh` to about `faces` triangles (VTK), keeping it closed."""
-    out = _polydata(mesh).decimate(1.0 - faces / len(mesh.faces))
-    f = out.faces.reshape(-1, 4)[:, 1:]
-    low = trimesh.Trimesh(np.asarray(out.points, dtype=np.float32), f, process=False)
+    import vtk
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    dec = vtk.vtkQuadricDecimation()
+    dec.SetInputData(_polydata(mesh))
+    dec.SetTargetReduction(1.0 - faces / len(mesh.faces))
+    dec.Update()
+    out = dec.GetOutput()
+    pts = vtk_to_numpy(out.GetPoints().GetData())
+    f = vtk_to_numpy(out.GetPolys().GetConnectivityArray()).reshape(-1, 3)
+    low = trimesh.Trimesh(np.asarray(pts, dtype=np.float32), f, process=False)
     low.remove_unreferenced_vertices()
     return low
 
@@ -238,44 +255,6 @@ in 0.01 cm units.
 """
 
 
-def render_preview(display: trimesh.Trimesh, collision: trimesh.Trimesh, path: Path) -> None:
-    """Write a PNG of the body: front (+z toward the camera), side (from +x), collision mesh."""
-    import pyvista as pv
-
-    centre = display.bounds.mean(axis=0)
-    views = [
-        ("front (camera on +z)", display, (0.0, 0.0, 1.0), False),
-        ("side (camera on +x)", display, (1.0, 0.0, 0.0), False),
-        (f"collision, {len(collision.faces)} faces", collision, (0.0, 0.0, 1.0), True),
-    ]
-    # Wide panels for the T-pose views, a narrow one for the side.
-    plotter = pv.Plotter(
-        off_screen=True, shape=(1, 3), col_weights=[2, 1, 2], window_size=(2000, 800)
-    )
-    for i, (title, mesh, direction, edges) in enumerate(views):
-        plotter.subplot(0, i)
-        plotter.set_background("white")
-        plotter.add_mesh(
-            _polydata(mesh),
-            color="tan",
-            smooth_shading=not edges,
-            show_edges=edges,
-            edge_color="sienna",
-        )
-        plotter.add_text(title, font_size=12, color="black")
-        plotter.camera_position = [
-            tuple(centre + 400.0 * np.asarray(direction)),
-            tuple(centre),
-            (0.0, 1.0, 0.0),
-        ]
-        plotter.enable_parallel_projection()
-        plotter.reset_camera()
-        plotter.camera.parallel_scale = 100.0  # half the view height, cm
-    path.parent.mkdir(parents=True, exist_ok=True)
-    plotter.screenshot(str(path))
-    plotter.close()
-
-
 def build_body(
     out_dir: Path = BODY_DIR,
     params: BodyParams = BodyParams(),
@@ -333,7 +312,10 @@ def build_body(
     )
     _atomic_write(out_dir / "LICENSE", license_text.encode())
     if preview is not None:
-        render_preview(display, collision, preview)
+        # The render uses pyvista, which nsm_core never imports: it lives in tools/.
+        from tools.render import render_body
+
+        render_body(display, collision, preview)
     print(f"body assets written to {out_dir} in {time.perf_counter() - t0:.1f} s")
     return info
 
