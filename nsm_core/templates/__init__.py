@@ -1,0 +1,155 @@
+"""Parametric garment templates (the paper's 12 base types and 7 unseen combinations).
+
+Every type builds a `SewingPattern` in cm, laid around our T-pose body frame
+(`body_frame`), with exactly the panel names, vertex ids, edge loops and stitches of the
+reference template of the same name, so that the slot registry applies unchanged.
+Parameters and their ranges are ours; `sample` draws a valid design from a seeded
+generator.
+
+    >>> import numpy as np
+    >>> from nsm_core import templates
+    >>> p = templates.sample("tee", np.random.default_rng(0))
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Mapping
+
+import numpy as np
+
+from ..errors import NSMError, PatternError
+from ..pattern.geometry import panel_outline, signed_area
+from ..pattern.model import SewingPattern
+from ..pattern.validate import find_problems
+from ._build import stitch_all
+from .garments import GARMENT_TYPES, PARAM_DOCS
+
+BASE_TYPES: tuple[str, ...] = (
+    "tee", "tee_sleeveless", "jacket", "jacket_hood", "dress_sleeveless",
+    "wb_dress_sleeveless", "jumpsuit_sleeveless", "pants_straight_sides", "wb_pants_straight",
+    "skirt_2_panels", "skirt_4_panels", "skirt_8_panels")
+UNSEEN_TYPES: tuple[str, ...] = (
+    "tee_hood", "jacket_sleeveless", "jacket_hood_sleeveless", "dress", "jumpsuit",
+    "wb_jumpsuit_sleeveless", "skirt_waistband")
+TEMPLATE_TYPES: tuple[str, ...] = BASE_TYPES + UNSEEN_TYPES
+
+MIN_PANEL_THICKNESS = 1.5  # cm: 2·area/perimeter below this counts as a sliver
+_RANGE_SLACK = 1e-9
+
+__all__ = ["TEMPLATE_TYPES", "BASE_TYPES", "UNSEEN_TYPES", "TemplateError", "param_space",
+           "param_doc", "build", "default_pattern", "sample", "rejection_reason",
+           "MIN_PANEL_THICKNESS"]
+
+
+class TemplateError(NSMError, ValueError):
+    """Unknown template type or parameter, a value out of range, or no valid sample."""
+
+
+def _type(garment_type: str):
+    try:
+        return GARMENT_TYPES[garment_type]
+    except KeyError:
+        raise TemplateError(f"unknown garment type '{garment_type}'; choose from "
+                            + ", ".join(TEMPLATE_TYPES)) from None
+
+
+def param_space(garment_type: str) -> dict[str, tuple[float, float, float]]:
+    """Parameters of a type: name → (lo, hi, default); lengths in cm, ratios unitless."""
+    return dict(_type(garment_type).params)
+
+
+def param_doc(name: str) -> str:
+    """One-line description of a parameter, with its unit."""
+    return PARAM_DOCS.get(name, "")
+
+
+def _resolve(garment_type: str, params: Mapping[str, float] | None) -> dict[str, float]:
+    space = _type(garment_type).params
+    params = dict(params or {})
+    unknown = sorted(set(params) - set(space))
+    if unknown:
+        raise TemplateError(f"{garment_type}: unknown parameter(s) {', '.join(unknown)}")
+    out = {}
+    for name, (lo, hi, default) in space.items():
+        v = float(params.get(name, default))
+        if not (lo - _RANGE_SLACK <= v <= hi + _RANGE_SLACK):
+            raise TemplateError(f"{garment_type}: {name} = {v:g} is outside [{lo:g}, {hi:g}]")
+        out[name] = v
+    return out
+
+
+def _name(garment_type: str, values: dict[str, float]) -> str:
+    defaults = {k: d for k, (_, _, d) in GARMENT_TYPES[garment_type].params.items()}
+    if values == defaults:
+        return f"{garment_type}_default"
+    blob = json.dumps({k: round(v, 6) for k, v in sorted(values.items())})
+    return f"{garment_type}_{hashlib.sha1(blob.encode()).hexdigest()[:10]}"
+
+
+def build(garment_type: str, params: Mapping[str, float] | None = None) -> SewingPattern:
+    """The pattern (cm, placed in our body frame) of a type; missing params take defaults.
+
+    Raises TemplateError for an unknown type or parameter or an out-of-range value. The
+    result is not validated; `sample` only returns valid designs.
+    """
+    gt = _type(garment_type)
+    values = _resolve(garment_type, params)
+    pieces, seams = gt.build(values)
+    by_name = {pc.panel.name: pc for pc in pieces}
+    pattern = SewingPattern(
+        name=_name(garment_type, values),
+        panels={pc.panel.name: pc.panel for pc in pieces},
+        stitches=stitch_all(by_name, seams),
+        parameters={k: {"value": v, "range": [gt.params[k][0], gt.params[k][1]]}
+                    for k, v in values.items()},
+        parameter_order=list(values),
+        properties={"template": garment_type, "body_frame": "nsm_tpose_cm_yup_zfront"},
+        garment_type=garment_type,
+    )
+    return pattern
+
+
+def default_pattern(garment_type: str) -> SewingPattern:
+    """The type built with every parameter at its default."""
+    return build(garment_type)
+
+
+def rejection_reason(pattern: SewingPattern) -> str | None:
+    """Why `sample` would reject this design (error, warning, sliver panel), or None."""
+    errors, warnings = find_problems(pattern)
+    if errors:
+        return f"error: {errors[0]}"
+    if warnings:
+        return f"warning: {warnings[0]}"
+    for panel in pattern.panels.values():
+        outline = panel_outline(panel, 16)
+        per = float(np.linalg.norm(np.diff(np.vstack([outline, outline[:1]]), axis=0),
+                                   axis=1).sum())
+        thick = 2 * abs(signed_area(outline)) / max(per, 1e-9)
+        if thick < MIN_PANEL_THICKNESS:
+            return f"panel '{panel.name}' is too thin ({thick:.2f} cm)"
+    return None
+
+
+def sample(garment_type: str, rng: np.random.Generator, max_tries: int = 50) -> SewingPattern:
+    """A random valid design: parameters drawn uniformly in their ranges from `rng`.
+
+    Invalid draws (any validation error or warning, a sliver panel) are redrawn up to
+    `max_tries` times; the result is deterministic for a given generator state.
+    """
+    gt = _type(garment_type)
+    last = ""
+    for _ in range(max_tries):
+        values = {k: float(rng.uniform(lo, hi)) for k, (lo, hi, _) in gt.params.items()}
+        try:
+            pattern = build(garment_type, values)
+        except (PatternError, ValueError, ArithmeticError) as exc:
+            last = f"build failed: {exc}"
+            continue
+        reason = rejection_reason(pattern)
+        if reason is None:
+            return pattern
+        last = reason
+    raise TemplateError(f"{garment_type}: no valid design in {max_tries} tries (last: {last})")

@@ -1,0 +1,273 @@
+"""Parametric garment templates: structure vs the reference, validity, placement, variety."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from nsm_core import templates as T
+from nsm_core.panels import match_type
+from nsm_core.pattern import load_pattern, pattern_to_dict, save_pattern, validate
+from nsm_core.pattern.geometry import (
+    edge_length,
+    panel_outline,
+    place_points,
+    rotation_matrix,
+    signed_area,
+)
+from nsm_core.templates import body_frame as B
+
+N_SAMPLES_FAST = 95  # sampled patterns in the default run (5 per type)
+N_SAMPLES_FULL = 1000  # sampled patterns in the slow run
+STITCH_MAX_GAP_CM = 45.0  # 3D distance allowed between stitched edges' midpoints
+SEAM_LENGTH_RTOL = 0.01  # our seams match far tighter than validate's 10 %
+
+
+def _reference_path(reference_dir, garment_type):
+    hits = list(reference_dir.glob(f"templates/*/{garment_type}.json"))
+    assert len(hits) == 1, f"no single reference template for {garment_type}"
+    return hits[0]
+
+
+def _stitch_set(pattern):
+    return {frozenset([(s.a.panel, s.a.edge), (s.b.panel, s.b.edge)]) for s in pattern.stitches}
+
+
+def _samples(n, seed=0):
+    rng = np.random.default_rng(seed)
+    return [T.sample(T.TEMPLATE_TYPES[k % len(T.TEMPLATE_TYPES)], rng) for k in range(n)]
+
+
+def _edge_ends_3d(pattern, ref):
+    panel = pattern.panels[ref.panel]
+    e = panel.edges[ref.edge]
+    return place_points(panel, panel.vertices[[e.start, e.end]])
+
+
+def _check_pattern(p):
+    """Everything a sampled or default pattern must satisfy."""
+    assert validate(p) == [], f"{p.name}: {[str(w) for w in validate(p)]}"
+    assert T.rejection_reason(p) is None
+    for s in p.stitches:
+        a, b = _edge_ends_3d(p, s.a), _edge_ends_3d(p, s.b)
+        gap = np.linalg.norm(a.mean(0) - b.mean(0))
+        assert gap < STITCH_MAX_GAP_CM, f"{p.name}: {s} midpoints {gap:.1f} cm apart"
+        da, db = a[1] - a[0], b[1] - b[0]
+        # As in the reference: both loops run CCW seen from outside, so sewn edges are
+        # traversed in opposite directions.
+        assert da @ db < 0, f"{p.name}: {s} edges run the same way"
+        la = edge_length(p.panels[s.a.panel], p.panels[s.a.panel].edges[s.a.edge])
+        lb = edge_length(p.panels[s.b.panel], p.panels[s.b.panel].edges[s.b.edge])
+        assert abs(la - lb) <= SEAM_LENGTH_RTOL * max(la, lb), f"{p.name}: {s} {la} vs {lb}"
+
+
+# ---- the type lists ----------------------------------------------------------------
+
+
+def test_type_lists():
+    assert len(T.BASE_TYPES) == 12 and len(T.UNSEEN_TYPES) == 7
+    assert T.TEMPLATE_TYPES == T.BASE_TYPES + T.UNSEEN_TYPES
+    assert len(set(T.TEMPLATE_TYPES)) == 19
+
+
+# ---- structure vs the reference templates --------------------------------------------
+
+
+@pytest.mark.parametrize("garment_type", T.TEMPLATE_TYPES)
+def test_structure_matches_reference(reference_dir, garment_type):
+    ref = load_pattern(_reference_path(reference_dir, garment_type), validate=False)
+    ours_all = [T.default_pattern(garment_type)] + [
+        T.sample(garment_type, np.random.default_rng(s)) for s in range(3)]
+    for ours in ours_all:
+        assert list(ours.panels) == list(ref.panels)
+        for name, rp in ref.panels.items():
+            op = ours.panels[name]
+            assert len(op.vertices) == len(rp.vertices), name
+            ends = [(e.start, e.end) for e in op.edges]
+            assert ends == [(e.start, e.end) for e in rp.edges], name
+            for i, (oe, re) in enumerate(zip(op.edges, rp.edges, strict=True)):
+                if re.kind != "straight":
+                    assert oe.kind != "straight", f"{name} edge {i} is curved in the reference"
+        assert _stitch_set(ours) == _stitch_set(ref)
+
+
+@pytest.mark.parametrize("garment_type", T.TEMPLATE_TYPES)
+def test_slot_registry_recognises_type(garment_type):
+    assert match_type(T.default_pattern(garment_type)) == garment_type
+
+
+# ---- validity ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("garment_type", T.TEMPLATE_TYPES)
+def test_defaults_valid(garment_type):
+    p = T.default_pattern(garment_type)
+    assert p.garment_type == garment_type and p.name == f"{garment_type}_default"
+    _check_pattern(p)
+
+
+def test_sampled_patterns_valid():
+    for p in _samples(N_SAMPLES_FAST):
+        _check_pattern(p)
+
+
+@pytest.mark.slow
+def test_sampled_patterns_valid_full():
+    for p in _samples(N_SAMPLES_FULL):
+        _check_pattern(p)
+
+
+def test_first_draws_mostly_valid():
+    """The ranges themselves make valid garments: rejection is a safety net, not the sampler."""
+    rng = np.random.default_rng(1)
+    bad = 0
+    n = 0
+    for t in T.TEMPLATE_TYPES:
+        space = T.param_space(t)
+        for _ in range(8):
+            values = {k: rng.uniform(lo, hi) for k, (lo, hi, _) in space.items()}
+            bad += T.rejection_reason(T.build(t, values)) is not None
+            n += 1
+    assert bad <= 0.05 * n
+
+
+def test_extreme_corners_valid():
+    """All-low and all-high parameter corners still build valid garments."""
+    for t in T.TEMPLATE_TYPES:
+        space = T.param_space(t)
+        for pick in (0, 1):
+            p = T.build(t, {k: v[pick] for k, v in space.items()})
+            assert T.rejection_reason(p) is None, (t, pick, T.rejection_reason(p))
+
+
+def test_loops_ccw_seen_from_outside():
+    """Each panel's loop is CCW seen from outside: its outward side faces away from the body."""
+    for p in [T.default_pattern(t) for t in T.TEMPLATE_TYPES] + _samples(19, seed=3):
+        for panel in p.panels.values():
+            area = signed_area(panel_outline(panel, 8))
+            outward = np.sign(area) * rotation_matrix(panel.rotation)[:, 2]
+            c = place_points(panel, panel_outline(panel, 8)).mean(0)
+            if "sleeve" in panel.name:
+                axis = np.array([c[0], B.ARM_Y, 0.0])
+            else:
+                axis = np.array([0.0, c[1], 0.0])
+            assert (c - axis) @ outward > 0, f"{p.name}/{panel.name} faces the body"
+
+
+def test_placement_around_body():
+    for t in T.TEMPLATE_TYPES:
+        p = T.default_pattern(t)
+        for panel in p.panels.values():
+            pts = place_points(panel, panel_outline(panel, 8))
+            assert pts[:, 1].min() > 0 and pts[:, 1].max() < B.HEIGHT + 15, (t, panel.name)
+            assert np.abs(pts[:, 0]).max() < B.WRIST_X + 20, (t, panel.name)
+            name = panel.name.lower()
+            if "front" in name and "wb" not in name:
+                assert pts[:, 2].min() > 0, (t, panel.name)
+            if "back" in name and "wb" not in name:
+                assert pts[:, 2].max() < 0, (t, panel.name)
+
+
+# ---- parameters, determinism -------------------------------------------------------
+
+
+def test_param_spaces_well_formed():
+    for t in T.TEMPLATE_TYPES:
+        space = T.param_space(t)
+        assert space
+        for name, (lo, hi, default) in space.items():
+            assert lo < hi and lo <= default <= hi, (t, name)
+            assert T.param_doc(name), name
+
+
+def test_param_ranges_honoured_and_recorded():
+    for p in _samples(38, seed=5):
+        space = T.param_space(p.garment_type)
+        assert set(p.parameters) == set(space) and p.parameter_order == list(space)
+        for name, rec in p.parameters.items():
+            lo, hi, _ = space[name]
+            assert rec["range"] == [lo, hi]
+            assert lo <= rec["value"] <= hi
+
+
+def test_build_fills_defaults_and_checks_input():
+    space = T.param_space("tee")
+    p = T.build("tee", {"sleeve_length": 50.0})
+    assert p.parameters["sleeve_length"]["value"] == 50.0
+    assert p.parameters["length"]["value"] == space["length"][2]
+    with pytest.raises(T.TemplateError):
+        T.build("tee", {"no_such_param": 1.0})
+    with pytest.raises(T.TemplateError):
+        T.build("tee", {"sleeve_length": space["sleeve_length"][1] + 10})
+    with pytest.raises(T.TemplateError):
+        T.build("kimono")
+    with pytest.raises(T.TemplateError):
+        T.param_space("kimono")
+
+
+def test_sampling_deterministic():
+    for t in ("tee", "jumpsuit", "skirt_8_panels"):
+        a = T.sample(t, np.random.default_rng(42))
+        b = T.sample(t, np.random.default_rng(42))
+        assert json.dumps(pattern_to_dict(a)) == json.dumps(pattern_to_dict(b))
+    rng = np.random.default_rng(7)
+    assert T.sample("tee", rng).name != T.sample("tee", rng).name
+
+
+def test_save_load_round_trip(tmp_path):
+    p = T.sample("jacket_hood", np.random.default_rng(3))
+    path = tmp_path / "g.json"
+    save_pattern(p, path)
+    q = load_pattern(path)
+    assert q.garment_type == "jacket_hood"
+    assert q.parameters == json.loads(json.dumps(p.parameters))
+    assert _stitch_set(q) == _stitch_set(p)
+    for name, panel in p.panels.items():
+        assert np.allclose(q.panels[name].vertices, panel.vertices)
+
+
+# ---- visible variety ---------------------------------------------------------------
+
+
+def _height(panel):
+    o = panel_outline(panel, 16)
+    return float(np.ptp(o[:, 1]))
+
+
+def test_designs_differ_visibly():
+    rng = np.random.default_rng(0)
+    skirts = [T.sample("skirt_2_panels", rng) for _ in range(20)]
+    lengths = [_height(s.panels["front"]) for s in skirts]
+    assert max(lengths) - min(lengths) > 30  # mini to maxi
+
+    tees = [T.sample("tee", rng) for _ in range(20)]
+    sl = []
+    for p in tees:
+        panel = p.panels["rfsleeve"]
+        sl.append(edge_length(panel, panel.edges[3]))  # the top seam
+    assert min(sl) < 15 and max(sl) > 40  # short to long sleeves
+
+    pants = [T.sample("pants_straight_sides", rng) for _ in range(20)]
+    hems = [edge_length(p.panels["Rfront"], p.panels["Rfront"].edges[2]) for p in pants]
+    inseams = [edge_length(p.panels["Rfront"], p.panels["Rfront"].edges[3]) for p in pants]
+    assert max(hems) - min(hems) > 10  # slim to wide legs
+    assert max(inseams) - min(inseams) > 30  # shorts to full length
+
+    flares = []
+    for p in [T.sample("skirt_8_panels", rng) for _ in range(20)]:
+        panel = p.panels["front"]
+        flares.append(float(np.ptp(panel_outline(panel, 16)[:, 0])))
+    assert max(flares) / min(flares) > 1.4
+
+
+# ---- contact sheet -----------------------------------------------------------------
+
+
+def test_contact_sheet_draws(tmp_path):
+    from nsm_core.templates.contact_sheet import draw_contact_sheet
+
+    out = draw_contact_sheet(tmp_path / "sheet.png", types=("tee", "skirt_4_panels"),
+                             per_type=1, dpi=30)
+    assert out.exists() and out.stat().st_size > 1000
