@@ -1,0 +1,200 @@
+"""The 3D viewport: one embedded pyvistaqt QtInteractor with the body and the garment.
+
+The garment PolyData is created once; each new mesh replaces its points, faces and
+colours in place (`copy_from`), so the actor, its properties and the camera stay put.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyvista as pv
+from PySide6.QtCore import Signal
+from PySide6.QtGui import QAction
+from PySide6.QtWidgets import QToolBar, QVBoxLayout, QWidget
+from pyvistaqt import QtInteractor
+
+from nsm_core.body import load_body
+from nsm_core.colors import panel_rgb
+from nsm_core.readout import ReadoutMesh
+
+BODY_COLOR = "#d9cfc7"
+SEAM_COLOR = "#202020"
+FOCAL = (0.0, 100.0, 0.0)  # cm: about hip height of the 170 cm body
+CAMERA_DISTANCE = 360.0  # cm
+_SEAM_JUMP = 3.0  # seam polyline breaks where consecutive samples are this × median apart
+
+
+def _faces_vtk(faces: np.ndarray) -> np.ndarray:
+    """(F, 3) triangles → VTK's flat [3, a, b, c, ...] cell array."""
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    return np.hstack([np.full((len(f), 1), 3, dtype=np.int64), f]).ravel()
+
+
+def seam_polylines(vertices: np.ndarray, seam_pairs: np.ndarray) -> pv.PolyData:
+    """Line segments along the seams: midpoints of consecutive stitched vertex pairs."""
+    pairs = np.asarray(seam_pairs, dtype=np.int64).reshape(-1, 2)
+    if len(pairs) < 2:
+        return pv.PolyData()
+    mid = (vertices[pairs[:, 0]] + vertices[pairs[:, 1]]) / 2.0
+    step = np.linalg.norm(np.diff(mid, axis=0), axis=1)
+    keep = np.nonzero(step < _SEAM_JUMP * max(float(np.median(step)), 1e-6))[0]
+    if len(keep) == 0:
+        return pv.PolyData()
+    lines = np.stack([np.full(len(keep), 2), keep, keep + 1], 1).ravel()
+    return pv.PolyData(mid, lines=lines)
+
+
+class Viewport(QWidget):
+    """Body + garment view with display toggles and camera presets.
+
+    Signal `mesh_shown()` after each new garment mesh is on screen.
+    """
+
+    mesh_shown = Signal()
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        layout = QVBoxLayout(self)
+        layout.setContentsMargins(0, 0, 0, 0)
+        layout.setSpacing(0)
+        self.toolbar = QToolBar("3D view", self)
+        layout.addWidget(self.toolbar)
+        self.plotter = QtInteractor(self)
+        layout.addWidget(self.plotter.interactor, 1)
+        self.plotter.set_background("#eef0f3", top="#ffffff")
+        self.plotter.enable_anti_aliasing("fxaa")
+        body = load_body("display")
+        self._body_mesh = pv.PolyData(np.asarray(body.vertices), _faces_vtk(body.faces))
+        self._body_actor = self.plotter.add_mesh(self._body_mesh, color=BODY_COLOR,
+                                                 smooth_shading=True, specular=0.1,
+                                                 name="body")
+        self._garment = pv.PolyData()
+        self._garment_actor = None
+        self._seams = pv.PolyData()
+        self._seams_actor = None
+        self._seams_visible = True
+        self._wireframe = False
+        self._has_mesh = False
+        self.plotter.add_axes(interactive=False, line_width=2)
+        self._make_actions()
+        self.view_front()
+
+    # --- actions -------------------------------------------------------------------
+    def _make_actions(self) -> None:
+        def toggle(text: str, slot, checked: bool, tip: str) -> QAction:
+            a = QAction(text, self)
+            a.setCheckable(True)
+            a.setChecked(checked)
+            a.setToolTip(tip)
+            a.toggled.connect(slot)
+            self.toolbar.addAction(a)
+            return a
+
+        self.body_action = toggle("Body", self.set_body_visible, True, "Show the body")
+        self.seams_action = toggle("Seams", self.set_seams_visible, True, "Show seam lines")
+        self.wire_action = toggle("Wireframe", self.set_wireframe, False,
+                                  "Show the mesh edges")
+        self.toolbar.addSeparator()
+        for text, slot in (("Front", self.view_front), ("Side", self.view_side),
+                           ("Back", self.view_back)):
+            a = QAction(text, self)
+            a.setToolTip(f"{text} camera")
+            a.triggered.connect(slot)
+            self.toolbar.addAction(a)
+        self.toolbar.addSeparator()
+
+    # --- garment ---------------------------------------------------------------------
+    @property
+    def garment(self) -> pv.PolyData:
+        """The garment PolyData the actor shows (updated in place)."""
+        return self._garment
+
+    def show_mesh(self, readout: ReadoutMesh, panel_order: list[str] | None = None) -> None:
+        """Replace the garment geometry in place; colours by panel (same as the 2D view).
+
+        `panel_order` is the document's panel list, so a panel keeps its colour index
+        even when the mesh covers only part of the pattern.
+        """
+        v = np.asarray(readout.mesh.vertices, dtype=np.float64)
+        order = panel_order or readout.panel_names
+        index = {n: i for i, n in enumerate(order)}
+        colour_of = np.array([panel_rgb(index.get(n, i)) for i, n in
+                              enumerate(readout.panel_names)]).reshape(-1, 3)
+        pid = np.asarray(readout.panel_id, dtype=np.int64)
+        rgb = (colour_of[pid] * 255).astype(np.uint8) if len(colour_of) else \
+            np.zeros((len(v), 3), np.uint8)
+        new = pv.PolyData(v, _faces_vtk(readout.mesh.faces))
+        new.point_data["rgb"] = rgb
+        new.point_data["panel_id"] = pid
+        # trimesh's area-weighted vertex normals: smooth shading without pyvista copying
+        # the dataset (which smooth_shading=True would do, breaking in-place updates).
+        new.point_data["Normals"] = np.asarray(readout.mesh.vertex_normals, dtype=np.float32)
+        new.point_data.active_normals_name = "Normals"
+        self._garment.copy_from(new, deep=True)
+        if self._garment_actor is None:
+            self._garment_actor = self.plotter.add_mesh(
+                self._garment, scalars="rgb", rgb=True, name="garment", specular=0.15,
+                show_edges=self._wireframe, edge_color="#303030", line_width=0.5,
+                reset_camera=False)
+            self._garment_actor.prop.backface_culling = False
+        self._seams.copy_from(seam_polylines(v, readout.seam_pairs), deep=True)
+        if self._seams_actor is None and self._seams.n_points:
+            self._seams_actor = self.plotter.add_mesh(self._seams, color=SEAM_COLOR,
+                                                      line_width=2.5, name="seams",
+                                                      reset_camera=False)
+        if self._seams_actor is not None:
+            self._seams_actor.SetVisibility(self._seams_visible and self._seams.n_points > 0)
+        self._has_mesh = True
+        self.plotter.render()
+        self.mesh_shown.emit()
+
+    def has_mesh(self) -> bool:
+        """True once a garment mesh has been shown."""
+        return self._has_mesh
+
+    # --- toggles -----------------------------------------------------------------------
+    def set_body_visible(self, on: bool) -> None:
+        """Show or hide the body."""
+        self._body_actor.SetVisibility(bool(on))
+        self.plotter.render()
+
+    def set_seams_visible(self, on: bool) -> None:
+        """Show or hide the seam lines."""
+        self._seams_visible = bool(on)
+        if self._seams_actor is not None:
+            self._seams_actor.SetVisibility(self._seams_visible)
+        self.plotter.render()
+
+    def set_wireframe(self, on: bool) -> None:
+        """Draw the garment's mesh edges over its surface."""
+        self._wireframe = bool(on)
+        if self._garment_actor is not None:
+            self._garment_actor.prop.show_edges = self._wireframe
+        self.plotter.render()
+
+    # --- cameras -------------------------------------------------------------------------
+    def _look_from(self, direction: tuple[float, float, float]) -> None:
+        d = np.asarray(direction, dtype=float)
+        pos = np.asarray(FOCAL) + CAMERA_DISTANCE * d / np.linalg.norm(d)
+        self.plotter.camera_position = [tuple(pos), FOCAL, (0.0, 1.0, 0.0)]
+        self.plotter.render()
+
+    def view_front(self) -> None:
+        """Camera in front of the body (it faces +z)."""
+        self._look_from((0.0, 0.15, 1.0))
+
+    def view_side(self) -> None:
+        """Camera on the body's left (+x)."""
+        self._look_from((1.0, 0.15, 0.0))
+
+    def view_back(self) -> None:
+        """Camera behind the body."""
+        self._look_from((0.0, 0.15, -1.0))
+
+    def screenshot(self, path: str) -> None:
+        """Save a PNG of the 3D view."""
+        self.plotter.screenshot(str(path))
+
+    def close_viewer(self) -> None:
+        """Release the VTK render window (call before the widget goes away)."""
+        self.plotter.close()
