@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..pattern.geometry import rotation_matrix
 from . import body_frame as B
 from ._build import (
     Piece,
@@ -137,6 +136,7 @@ class Torso:
     armpit_x: float  # cm, |x| of the armpit
     shoulder_x: float  # cm, |x| of the shoulder tip
     cf_neck_y: float  # cm, height of the front neckline's centre
+    bottom_y: float  # cm, height of the hem / waist seam
 
 
 def torso(p: P, bottom_y: float, bottom_half: float, *, opening: float = 0.0,
@@ -190,21 +190,21 @@ def torso(p: P, bottom_y: float, bottom_half: float, *, opening: float = 0.0,
                  armhole_length=quad_length(shoulder, [arm_c], armpit),
                  front_neck_length=front_neck_len,
                  back_neck_length=float(np.hypot(nw2, db)),
-                 armpit_x=cw2, shoulder_x=sw2, cf_neck_y=cf_y)
+                 armpit_x=cw2, shoulder_x=sw2, cf_neck_y=cf_y, bottom_y=bottom_y)
 
 
-def _front_anchor() -> tuple[float, float, float]:
-    return (0.0, B.ARMPIT_Y, B.TORSO_Z)
+def _front_anchor(t: Torso) -> tuple[float, float, float]:
+    return (0.0, B.ARMPIT_Y, B.front_plane(t.bottom_y, B.SIDE_NECK_Y))
 
 
-def _back_anchor() -> tuple[float, float, float]:
-    return (0.0, B.ARMPIT_Y, -B.TORSO_Z)
+def _back_anchor(t: Torso) -> tuple[float, float, float]:
+    return (0.0, B.ARMPIT_Y, B.back_plane(t.bottom_y, B.SIDE_NECK_Y))
 
 
 def shirt_front(t: Torso, name: str = "front") -> Piece:
     """The one-piece front of a tee (9 vertices)."""
     return flat_piece(name, t.front, TOP_FRONT, LOOP_TOP_FRONT, t.front_curves, ROT_0,
-                      _front_anchor())
+                      _front_anchor(t))
 
 
 def shirt_back(t: Torso, hood: bool, name: str = "back") -> Piece:
@@ -212,9 +212,9 @@ def shirt_back(t: Torso, hood: bool, name: str = "back") -> Piece:
     if hood:
         curves = {k: v for k, v in t.back_curves.items() if k != ("r_neck", "l_neck")}
         return flat_piece(name, t.back, TOP_BACK_HOOD, LOOP_TOP_BACK_HOOD, curves, ROT_0,
-                          _back_anchor())
+                          _back_anchor(t))
     return flat_piece(name, t.back, TOP_BACK, LOOP_TOP_BACK, t.back_curves, ROT_0,
-                      _back_anchor())
+                      _back_anchor(t))
 
 
 def jacket_fronts(t: Torso, opening: float) -> tuple[Piece, Piece]:
@@ -233,8 +233,8 @@ def jacket_fronts(t: Torso, opening: float) -> tuple[Piece, Piece]:
             lcurves[(a, b)] = cs
         else:
             rcurves[(a, b)] = cs
-    fr = flat_piece("front_right", right, JACKET_RIGHT, LOOP_6, rcurves, ROT_0, _front_anchor())
-    fl = flat_piece("front_left", left, JACKET_LEFT, LOOP_6, lcurves, ROT_0, _front_anchor())
+    fr = flat_piece("front_right", right, JACKET_RIGHT, LOOP_6, rcurves, ROT_0, _front_anchor(t))
+    fl = flat_piece("front_left", left, JACKET_LEFT, LOOP_6, lcurves, ROT_0, _front_anchor(t))
     return fr, fl
 
 
@@ -242,18 +242,18 @@ def bodice_front(t: Torso, split: bool, name: str) -> Piece:
     """Dress/jumpsuit bodice front; `split` adds the centre waist vertex where legs attach."""
     if split:
         return flat_piece(name, t.front, JUMP_FRONT, LOOP_JUMP_FRONT, t.front_curves, ROT_0,
-                          _front_anchor())
+                          _front_anchor(t))
     return flat_piece(name, t.front, TOP_FRONT, LOOP_BODICE_FRONT, t.front_curves, ROT_0,
-                      _front_anchor())
+                      _front_anchor(t))
 
 
 def bodice_back(t: Torso, split: bool, name: str) -> Piece:
     """Dress/jumpsuit bodice back, turned 180° about y as the reference lays it."""
     if split:
         return flat_piece(name, t.back, JUMP_BACK, LOOP_JUMP_BACK, t.back_curves, ROT_Y180,
-                          _back_anchor())
+                          _back_anchor(t))
     return flat_piece(name, t.back, TOP_BACK, LOOP_BODICE_BACK, t.back_curves, ROT_Y180,
-                      _back_anchor())
+                      _back_anchor(t))
 
 
 # ---- sleeves -----------------------------------------------------------------------
@@ -298,7 +298,7 @@ def sleeves(p: P, t: Torso, combo_loop: bool) -> list[Piece]:
             return pt(sx * (x0 + q[0]), B.ARM_Y + q[1])
         wpts = {n: world(q) for n, q in uv.items()}
         curves = {("cap_bot", "cap_top"): [world(cc)]}
-        for fb, z in (("f", B.SLEEVE_Z), ("b", -B.SLEEVE_Z)):
+        for fb, z in (("f", B.SLEEVE_FRONT_Z), ("b", B.SLEEVE_BACK_Z)):
             if side == "r":
                 rot, names = (ROT_0, SLEEVE_UP) if fb == "f" else (ROT_X180, SLEEVE_DOWN)
             else:
@@ -329,7 +329,7 @@ def hood(p: P, t: Torso) -> list[Piece]:
     m = pt(p_back, (bn[1] + bt[1]) / 2)
     ctrl = 2 * m - (bn + bt) / 2  # the quadratic passes through m at t = ½
     prof = {"fb": fb, "sn": sn, "bn": bn, "bt": bt, "ft": ft}
-    z_fb = -(p_back + ft[0]) / 2  # centre the hood's depth on the head
+    z_fb = B.HEAD_CENTRE_Z - (p_back + ft[0]) / 2  # centre the hood's depth on the head
     y_fb = t.cf_neck_y + 2.0
     out = []
     # Left: local (−p, q), Ry(90) maps local x → −z. Right: local (−p, −q), Rz(180)·Ry(90).
@@ -383,20 +383,32 @@ def gore(top_w: float, hip_w: float, hem_w: float, hip_depth: float, length: flo
     return GoreShape(pts, curves, hip_depth, length)
 
 
-def gore_piece(name: str, g: GoreShape, loop: tuple[int, ...], rotation, hip_pos) -> Piece:
-    """Lay a gore (local = its front view) so that its hip line's centre is at `hip_pos`."""
-    r = rotation_matrix(np.asarray(rotation, dtype=float))
-    tr = np.asarray(hip_pos, dtype=float) - r @ np.array([0.0, -g.hip_depth, 0.0])
-    return make_piece(name, g.pts, GORE, loop, g.curves, rotation, tr)
+def gore_piece(name: str, g: GoreShape, loop: tuple[int, ...], yaw: float, tilt: float,
+               top_y: float, back_rotation: bool = False) -> Piece:
+    """Lay a gore (local = its front view) facing azimuth `yaw` (deg, 0 = front), leaning
+    out by `tilt` (deg) towards the hem, its top centre at height `top_y`, clear of the body.
+
+    `back_rotation` keeps the reference's rotation-0 back panel (a clockwise loop, facing
+    −z) instead of turning the gore 180° about y.
+    """
+    rotation = (tilt, 0.0, 0.0) if back_rotation else (-tilt, yaw, 0.0)
+    # The tilted panel spans cos(tilt) of its length in height.
+    bottom_y = top_y - g.length * math.cos(math.radians(tilt))
+    r = B.cone_plane(yaw, top_y, bottom_y, tilt)
+    a = math.radians(yaw)
+    return make_piece(name, g.pts, GORE, loop, g.curves, rotation,
+                      (r * math.sin(a), top_y, r * math.cos(a)))
 
 
 def gore_front_back(g: GoreShape, top_y: float, names=("front", "back")) -> list[Piece]:
     """Front and back of a 2-panel skirt: flat at z = ±HIP_Z, the back turned 180° about y."""
     world = {k: v + pt(0, top_y) for k, v in g.pts.items()}
     wcurves = {k: [c + pt(0, top_y) for c in v] for k, v in g.curves.items()}
-    f = flat_piece(names[0], world, GORE, LOOP_GORE_FRONT, wcurves, ROT_0, (0.0, top_y, B.HIP_Z))
+    lo = top_y - g.length
+    f = flat_piece(names[0], world, GORE, LOOP_GORE_FRONT, wcurves, ROT_0,
+                   (0.0, top_y, B.front_plane(lo, top_y)))
     b = flat_piece(names[1], world, GORE, LOOP_GORE_BACK, wcurves, ROT_Y180,
-                   (0.0, top_y, -B.HIP_Z))
+                   (0.0, top_y, B.back_plane(lo, top_y)))
     return [f, b]
 
 
@@ -416,9 +428,11 @@ def rect_skirt(top_w: float, hem_w: float, length: float, top_y: float,
     d = _arc_drop(hem_w, math.atan2(s, length))
     if d > 1e-3:
         curves[("r_hem", "l_hem")] = [pt(0.0, top_y - length - d)]
-    f = flat_piece(names[0], pts, RECT, LOOP_RECT_FRONT, curves, ROT_0, (0.0, top_y, B.HIP_Z))
+    lo = top_y - length
+    f = flat_piece(names[0], pts, RECT, LOOP_RECT_FRONT, curves, ROT_0,
+                   (0.0, top_y, B.front_plane(lo, top_y)))
     b = flat_piece(names[1], pts, RECT, LOOP_RECT_BACK, curves, ROT_Y180,
-                   (0.0, top_y, -B.HIP_Z))
+                   (0.0, top_y, B.back_plane(lo, top_y)))
     return [f, b]
 
 
@@ -426,17 +440,19 @@ def waistband(width: float, height: float, centre_y: float, split: bool) -> list
     """Back and front waistband: `width` per panel, `height` tall, centred at `centre_y` (cm)."""
     pts = _mirror_all({"r_top": pt(-width / 2, centre_y + height / 2),
                        "r_bot": pt(-width / 2, centre_y - height / 2)})
+    lo, hi = centre_y - height / 2, centre_y + height / 2
+    zf, zb = B.front_plane(lo, hi), B.back_plane(lo, hi)
     if split:
         pts["c_bot"] = pt(0.0, centre_y - height / 2)
         f = flat_piece("wb_front", pts, BAND5, LOOP_BAND5_FRONT, {}, ROT_0,
-                       (0.0, centre_y, B.WAISTBAND_Z))
+                       (0.0, centre_y, zf))
         b = flat_piece("wb_back", pts, BAND5, LOOP_BAND5_BACK, {}, ROT_Y180,
-                       (0.0, centre_y, -B.WAISTBAND_Z))
+                       (0.0, centre_y, zb))
     else:
         f = flat_piece("wb_front", pts, BAND4, LOOP_RECT_FRONT, {}, ROT_0,
-                       (0.0, centre_y, B.WAISTBAND_Z))
+                       (0.0, centre_y, zf))
         b = flat_piece("wb_back", pts, BAND4, LOOP_RECT_BACK, {}, ROT_Y180,
-                       (0.0, centre_y, -B.WAISTBAND_Z))
+                       (0.0, centre_y, zb))
     return [b, f]
 
 
@@ -464,7 +480,9 @@ def legs(p: P, waist_w: float, top_y: float) -> list[Piece]:
     Piece coordinates: x from the side seam (0) in towards the crotch, y down from the
     top. Front and back share the side seam and the inseam's shape, so both seams match.
     """
-    rise, inseam = p["rise"], p["inseam"]
+    # The crotch point is cut a little below the body's crotch, wherever the top sits.
+    rise = top_y - (B.CROTCH_Y - p["crotch_drop"])
+    inseam = p["inseam"]
     total = rise + inseam
     hip_depth = min(max(top_y - B.HIP_Y, 6.0), rise - 4.0)
     # At least a little hip curve: the reference cuts the side seam curved.
@@ -476,9 +494,10 @@ def legs(p: P, waist_w: float, top_y: float) -> list[Piece]:
     taper = float(np.clip(front_x - p["leg_width"], -0.5 * inseam, 0.25 * inseam))
     pieces = []
     for tag, cx, ext, z, rot_r, rot_l, loop_r, loop_l in (
-            ("front", front_x, p["front_crotch"], B.HIP_Z, ROT_0, ROT_0, LOOP_LEG_A, LOOP_LEG_B),
-            ("back", back_x, p["back_crotch"], -B.HIP_Z, ROT_Y180, ROT_Y180, LOOP_LEG_B,
-             LOOP_LEG_A)):
+            ("front", front_x, p["front_crotch"], B.front_plane(top_y - total, top_y), ROT_0,
+             ROT_0, LOOP_LEG_A, LOOP_LEG_B),
+            ("back", back_x, p["back_crotch"], B.back_plane(top_y - total, top_y), ROT_Y180,
+             ROT_Y180, LOOP_LEG_B, LOOP_LEG_A)):
         q = {"s_waist": pt(0, 0), "c_waist": pt(waist_w, 0), "crotch": pt(cx, -rise),
              "i_hem": pt(cx - taper, -total), "s_hem": pt(0, -total)}
         crotch_c = pt(waist_w - 0.2 * ext, -rise + 0.4 * ext)

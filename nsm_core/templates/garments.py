@@ -20,37 +20,38 @@ Seam = tuple[tuple[str, str, str], tuple[str, str, str]]
 # ---- parameter groups --------------------------------------------------------------
 
 NECK_ARM: dict[str, Range] = {
-    "chest_width": (48.0, 64.0, 54.0),
-    "neck_width": (14.0, 24.0, 18.0),
+    "chest_width": (46.0, 62.0, 52.0),
+    "neck_width": (13.0, 24.0, 17.0),
     "front_neck_depth": (2.0, 18.0, 8.0),
     "back_neck_depth": (0.5, 5.0, 2.0),
     "neck_curve": (0.0, 1.0, 0.6),
-    "shoulder_width": (34.0, 46.0, 40.0),
-    "shoulder_slope": (1.5, 6.0, 3.5),
-    "armhole_depth": (18.0, 26.0, 21.0),
+    "shoulder_width": (34.0, 46.0, 38.0),
+    "shoulder_slope": (3.0, 7.0, 5.0),
+    "armhole_depth": (15.0, 23.0, 18.0),
     "armhole_curve": (0.1, 0.4, 0.25),
 }
 TOP_BODY: dict[str, Range] = {"length": (45.0, 80.0, 64.0), "hem_ratio": (0.85, 1.3, 1.0)}
 JACKET_BODY: dict[str, Range] = {"length": (50.0, 90.0, 70.0), "hem_ratio": (0.9, 1.3, 1.05),
                                  "opening": (1.0, 12.0, 3.0)}
-SLEEVE: dict[str, Range] = {"sleeve_length": (4.0, 60.0, 20.0), "cuff_ratio": (0.7, 1.2, 0.9),
+SLEEVE: dict[str, Range] = {"sleeve_length": (4.0, 50.0, 18.0), "cuff_ratio": (0.7, 1.2, 0.9),
                             "sleeve_angle": (0.0, 25.0, 10.0)}
 HOOD: dict[str, Range] = {"hood_height": (30.0, 42.0, 36.0), "hood_depth": (2.0, 12.0, 6.0),
                           "hood_top": (6.0, 16.0, 10.0), "front_neck_depth": (3.0, 10.0, 6.0)}
-BODICE: dict[str, Range] = {"bodice_length": (36.0, 46.0, 41.0),
-                            "waist_width": (38.0, 50.0, 43.0)}
-BODICE_WB: dict[str, Range] = {"bodice_length": (34.0, 42.0, 39.0),
-                               "waist_width": (38.0, 50.0, 43.0),
+BODICE: dict[str, Range] = {"bodice_length": (34.0, 41.0, 36.0),
+                            "waist_width": (36.0, 48.0, 40.0)}
+BODICE_WB: dict[str, Range] = {"bodice_length": (34.0, 40.0, 35.0),
+                               "waist_width": (36.0, 48.0, 40.0),
                                "waistband_width": (3.0, 8.0, 5.0)}
-SKIRT: dict[str, Range] = {"skirt_length": (35.0, 95.0, 60.0), "waist_girth": (76.0, 96.0, 84.0),
-                           "hip_girth": (100.0, 116.0, 104.0), "flare": (1.05, 2.5, 1.4)}
+SKIRT: dict[str, Range] = {"skirt_length": (35.0, 100.0, 60.0),
+                           "waist_girth": (74.0, 94.0, 80.0),
+                           "hip_girth": (102.0, 118.0, 106.0), "flare": (1.05, 2.5, 1.4)}
 DRESS_SKIRT: dict[str, Range] = {"skirt_length": (35.0, 95.0, 60.0),
-                                 "hip_girth": (100.0, 116.0, 104.0), "flare": (1.05, 2.5, 1.4)}
+                                 "hip_girth": (102.0, 118.0, 106.0), "flare": (1.05, 2.5, 1.4)}
 WAISTBAND: dict[str, Range] = {"waistband_width": (3.0, 10.0, 5.0)}
-LEGS: dict[str, Range] = {"hip_girth": (100.0, 116.0, 104.0), "rise": (26.0, 33.0, 29.0),
-                          "inseam": (6.0, 72.0, 62.0), "leg_width": (14.0, 40.0, 22.0),
+LEGS: dict[str, Range] = {"hip_girth": (102.0, 120.0, 108.0), "crotch_drop": (1.0, 8.0, 4.0),
+                          "inseam": (6.0, 70.0, 62.0), "leg_width": (14.0, 40.0, 22.0),
                           "front_crotch": (3.0, 8.0, 5.0), "back_crotch": (7.0, 14.0, 10.0)}
-PANTS: dict[str, Range] = {"waist_girth": (78.0, 100.0, 86.0), **LEGS}
+PANTS: dict[str, Range] = {"waist_girth": (76.0, 100.0, 84.0), **LEGS}
 
 PARAM_DOCS: dict[str, str] = {
     "chest_width": "front (and back) panel width at the armpit line, cm",
@@ -78,7 +79,7 @@ PARAM_DOCS: dict[str, str] = {
     "waist_girth": "garment waist circumference, cm",
     "hip_girth": "garment hip circumference, cm",
     "flare": "hem circumference relative to the hip circumference",
-    "rise": "pants length from the top to the crotch point, cm",
+    "crotch_drop": "crotch point below the body's crotch, cm (sets the rise)",
     "inseam": "leg length from the crotch point to the hem, cm (shorts to full length)",
     "leg_width": "front leg width at the hem, cm (slim to wide)",
     "front_crotch": "front crotch extension, cm",
@@ -283,9 +284,10 @@ def _pants(band: bool) -> Callable[[dict], Built]:
     def build(p: dict) -> Built:
         w = p["waist_girth"] / 4
         if not band:
-            return C.legs(p, w, B.WAIST_Y), leg_seams()
+            return C.legs(p, w, B.PANTS_TOP_Y), leg_seams()
         wb = p["waistband_width"]
-        pieces = C.legs(p, w, B.WAIST_Y - wb / 2) + C.waistband(2 * w, wb, B.WAIST_Y, split=True)
+        pieces = C.legs(p, w, B.PANTS_TOP_Y - wb / 2) + C.waistband(2 * w, wb, B.PANTS_TOP_Y,
+                                                                     split=True)
         return pieces, leg_seams() + legs_to("wb_front", "wb_back") + band_sides()
     return build
 
@@ -312,11 +314,11 @@ def _skirt2(p: dict) -> Built:
 def _skirt4(p: dict) -> Built:
     gf, gs, gb, gl = _skirt_gores(p, [0.3, 0.2, 0.3, 0.2])
     phi = C.cone_tilt(gf, 4)
-    y = B.HIP_Y
-    pieces = [C.gore_piece("front", gf, C.LOOP_GORE4, (-phi, 0, 0), (0, y, B.HIP_Z)),
-              C.gore_piece("right", gs, C.LOOP_GORE4, (-phi, -90, 0), (-B.HIP_X, y, 0)),
-              C.gore_piece("back", gb, C.LOOP_GORE4_BACK, (phi, 0, 0), (0, y, -B.HIP_Z)),
-              C.gore_piece("left", gl, C.LOOP_GORE4, (-phi, 90, 0), (B.HIP_X, y, 0))]
+    top = B.WAIST_Y
+    pieces = [C.gore_piece("front", gf, C.LOOP_GORE4, 0.0, phi, top),
+              C.gore_piece("right", gs, C.LOOP_GORE4, -90.0, phi, top),
+              C.gore_piece("back", gb, C.LOOP_GORE4_BACK, 180.0, phi, top, back_rotation=True),
+              C.gore_piece("left", gl, C.LOOP_GORE4, 90.0, phi, top)]
     seams = (side_seams("right", "l", "front", "r") + side_seams("left", "r", "front", "l")
              + side_seams("left", "l", "back", "l") + side_seams("right", "r", "back", "r"))
     return pieces, seams
@@ -327,14 +329,11 @@ SKIRT8_RING = [("front", 0.0), ("left_2", 45.0), ("left_1", 90.0), ("left_0", 13
 
 
 def _skirt8(p: dict) -> Built:
-    import math
     gores = _skirt_gores(p, [1 / 8] * 8)
     phi = C.cone_tilt(gores[0], 8)
     built = {}
     for (name, yaw), g in zip(SKIRT8_RING, gores, strict=True):
-        a = math.radians(yaw)
-        pos = (B.HIP_X * math.sin(a), B.HIP_Y, B.HIP_Z * math.cos(a))
-        built[name] = C.gore_piece(name, g, C.LOOP_GORE_FRONT, (-phi, yaw, 0), pos)
+        built[name] = C.gore_piece(name, g, C.LOOP_GORE_FRONT, yaw, phi, B.WAIST_Y)
     seams = []
     for k, (name, _) in enumerate(SKIRT8_RING):
         nxt = SKIRT8_RING[(k + 1) % 8][0]

@@ -150,7 +150,7 @@ def test_loops_ccw_seen_from_outside():
             outward = np.sign(area) * rotation_matrix(panel.rotation)[:, 2]
             c = place_points(panel, panel_outline(panel, 8)).mean(0)
             if "sleeve" in panel.name:
-                axis = np.array([c[0], B.ARM_Y, 0.0])
+                axis = np.array([c[0], B.ARM_Y, B.ARM_Z])
             else:
                 axis = np.array([0.0, c[1], 0.0])
             assert (c - axis) @ outward > 0, f"{p.name}/{panel.name} faces the body"
@@ -168,6 +168,27 @@ def test_placement_around_body():
                 assert pts[:, 2].min() > 0, (t, panel.name)
             if "back" in name and "wb" not in name:
                 assert pts[:, 2].max() < 0, (t, panel.name)
+
+
+def test_body_frame_matches_body_asset():
+    """The constants follow the committed body; a rebuilt body must update them."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "assets" / "body" / "body.json"
+    if not path.is_file():
+        pytest.skip("no body asset")
+    body = json.loads(path.read_text())
+    pairs = [(B.HEIGHT, body["height"]), (B.NECK_Y, body["neck_height"]),
+             (B.ARMPIT_Y, body["armpit_height"]), (B.CROTCH_Y, body["crotch_height"]),
+             (B.WAIST_Y, body["waist"]["height"]), (B.HIP_Y, body["hip"]["height"]),
+             (B.CHEST_FRONT_Z, body["chest"]["front_z"]), (B.CHEST_BACK_Z, body["chest"]["back_z"]),
+             (B.HIP_FRONT_Z, body["hip"]["front_z"]), (B.HIP_BACK_Z, body["hip"]["back_z"]),
+             (B.WAIST_FRONT_Z, body["waist"]["front_z"]), (B.WAIST_BACK_Z, body["waist"]["back_z"]),
+             (B.HIP_HALF_WIDTH, body["hip"]["width"] / 2), (B.WRIST_X, body["wrist_x"]),
+             (B.ARM_Y, body["joints"]["wrist_l"][1]),
+             (B.SHOULDER_X, body["joints"]["shoulder_l"][0])]
+    for ours, theirs in pairs:
+        assert abs(ours - theirs) < 1.0, (ours, theirs)
 
 
 # ---- parameters, determinism -------------------------------------------------------
