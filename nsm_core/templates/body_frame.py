@@ -112,7 +112,21 @@ def cone_plane(yaw_deg: float, top_y: float, bottom_y: float, tilt_deg: float) -
                for r in _bands(bottom_y, top_y))
 
 
-SLEEVE_FRONT_Z = ARM_Z + ARM_RADIUS + CLEARANCE  # sleeve pieces in front of / behind the arm
-SLEEVE_BACK_Z = ARM_Z - ARM_RADIUS - CLEARANCE
+# The arms' extent in 5 cm bands of |x| (above y = 115): (band start |x|, front-most z,
+# back-most z), cm; the hand (|x| ≈ 65–80) is thicker than the forearm.
+ARM_PROFILE = (
+    (15, 8.4, -5.1), (20, 5.8, -3.7), (25, 5.2, -2.9), (30, 5.7, -2.6), (35, 5.8, -2.5),
+    (40, 5.2, -2.0), (45, 5.3, -1.8), (50, 4.7, -1.6), (55, 4.2, -1.5), (60, 4.4, -0.9),
+    (65, 6.7, -2.4), (70, 9.1, -3.2), (75, 5.7, -4.6), (80, 5.7, -3.0),
+)
+
+
+def sleeve_planes(x_lo: float, x_hi: float) -> tuple[float, float]:
+    """(front z, back z) in cm for sleeve pieces spanning |x| in [x_lo, x_hi]."""
+    rows = [r for r in ARM_PROFILE if r[0] < x_hi and r[0] + PROFILE_BAND > x_lo]
+    rows = rows or [ARM_PROFILE[-1]]
+    return max(r[1] for r in rows) + CLEARANCE, min(r[2] for r in rows) - CLEARANCE
+
+
 HOOD_X = HEAD_HALF_WIDTH + CLEARANCE  # hood halves beside the head
 PANTS_TOP_Y = WAIST_Y - 3.0  # trousers sit a little below the natural waist

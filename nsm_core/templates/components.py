@@ -291,6 +291,7 @@ def sleeves(p: P, t: Torso, combo_loop: bool) -> list[Piece]:
     bez = (1 - ts) ** 2 * cb + 2 * ts * (1 - ts) * cc + ts ** 2 * ct
     reach = max(0.0, -float(bez[:, 0].min()))
     x0 = max(t.armpit_x, t.shoulder_x) + 2.0 + reach
+    z_front, z_back = B.sleeve_planes(x0 - reach, x0 + ls)
     loop = LOOP_SLEEVE_COMBO if combo_loop else LOOP_SLEEVE_TOP
     out = []
     for side, sx in (("r", -1.0), ("l", 1.0)):
@@ -298,7 +299,7 @@ def sleeves(p: P, t: Torso, combo_loop: bool) -> list[Piece]:
             return pt(sx * (x0 + q[0]), B.ARM_Y + q[1])
         wpts = {n: world(q) for n, q in uv.items()}
         curves = {("cap_bot", "cap_top"): [world(cc)]}
-        for fb, z in (("f", B.SLEEVE_FRONT_Z), ("b", B.SLEEVE_BACK_Z)):
+        for fb, z in (("f", z_front), ("b", z_back)):
             if side == "r":
                 rot, names = (ROT_0, SLEEVE_UP) if fb == "f" else (ROT_X180, SLEEVE_DOWN)
             else:
@@ -330,7 +331,7 @@ def hood(p: P, t: Torso) -> list[Piece]:
     ctrl = 2 * m - (bn + bt) / 2  # the quadratic passes through m at t = ½
     prof = {"fb": fb, "sn": sn, "bn": bn, "bt": bt, "ft": ft}
     z_fb = B.HEAD_CENTRE_Z - (p_back + ft[0]) / 2  # centre the hood's depth on the head
-    y_fb = t.cf_neck_y + 2.0
+    y_fb = t.cf_neck_y + 4.0  # keeps the hood's lower edge off the shoulders
     out = []
     # Left: local (−p, q), Ry(90) maps local x → −z. Right: local (−p, −q), Rz(180)·Ry(90).
     # The halves converge a little towards the back, as a hood wraps the head; this also
@@ -361,17 +362,40 @@ class GoreShape:
     pts: dict[str, Point]
     curves: dict
     hip_depth: float
-    length: float
+    length: float  # cm, top corners to hem corners (vertical)
+    centre_length: float  # cm, top corners down to the hem's lowest point, at the centre
 
 
-def gore(top_w: float, hip_w: float, hem_w: float, hip_depth: float, length: float,
-         curve_top: bool = True) -> GoreShape:
-    """Gore with its waist and hem curved as arcs square to the side seams (cm)."""
+def _side_length(centre_length: float, shape_of, lo: float) -> float:
+    """Side height (cm) whose curved hem reaches `centre_length` at the centre.
+
+    `shape_of(side)` gives (hem width, seam spread, seam height above the hem) in cm.
+    """
+    def centre(side: float) -> float:
+        hem_w, s, h = shape_of(side)
+        return side + 0.5 * _arc_drop(hem_w, math.atan2(s, h))
+
+    return solve_increasing(centre, centre_length, lo, centre_length, iters=40)
+
+
+def gore(top_w: float, hip_w: float, hem_w: float, hip_depth: float, centre_length: float,
+         curve_top: bool = True, side_length: float | None = None) -> GoreShape:
+    """Gore with its waist and hem curved as arcs square to the side seams (cm).
+
+    `centre_length` is measured at the centre, from the top corners to the hem, so the
+    flared hem's dip (its centre hangs lower than its corners) stays within it; gores
+    sewn to a wider one pass its `side_length` instead, so that their seams match.
+    """
+    t = (hip_w - top_w) / 2
+    s = (hem_w - hip_w) / 2
+    if side_length is None:
+        length = _side_length(centre_length, lambda side: (hem_w, s, side - hip_depth),
+                              min(hip_depth + 3.0, centre_length))
+    else:
+        length = side_length
     pts = {"r_top": pt(-top_w / 2, 0), "r_hip": pt(-hip_w / 2, -hip_depth),
            "r_hem": pt(-hem_w / 2, -length)}
     pts = _mirror_all(pts)
-    t = (hip_w - top_w) / 2
-    s = (hem_w - hip_w) / 2
     curves: dict = {}
     if curve_top:
         d = _arc_drop(top_w, math.atan2(t, hip_depth))
@@ -380,7 +404,7 @@ def gore(top_w: float, hip_w: float, hem_w: float, hip_depth: float, length: flo
     d = _arc_drop(hem_w, math.atan2(s, length - hip_depth))
     if d > 1e-3:
         curves[("r_hem", "l_hem")] = [pt(0.0, -length - d)]
-    return GoreShape(pts, curves, hip_depth, length)
+    return GoreShape(pts, curves, hip_depth, length, length + d / 2)
 
 
 def gore_piece(name: str, g: GoreShape, loop: tuple[int, ...], yaw: float, tilt: float,
@@ -393,7 +417,7 @@ def gore_piece(name: str, g: GoreShape, loop: tuple[int, ...], yaw: float, tilt:
     """
     rotation = (tilt, 0.0, 0.0) if back_rotation else (-tilt, yaw, 0.0)
     # The tilted panel spans cos(tilt) of its length in height.
-    bottom_y = top_y - g.length * math.cos(math.radians(tilt))
+    bottom_y = top_y - g.centre_length * math.cos(math.radians(tilt))
     r = B.cone_plane(yaw, top_y, bottom_y, tilt)
     a = math.radians(yaw)
     return make_piece(name, g.pts, GORE, loop, g.curves, rotation,
@@ -404,7 +428,7 @@ def gore_front_back(g: GoreShape, top_y: float, names=("front", "back")) -> list
     """Front and back of a 2-panel skirt: flat at z = ±HIP_Z, the back turned 180° about y."""
     world = {k: v + pt(0, top_y) for k, v in g.pts.items()}
     wcurves = {k: [c + pt(0, top_y) for c in v] for k, v in g.curves.items()}
-    lo = top_y - g.length
+    lo = top_y - g.centre_length
     f = flat_piece(names[0], world, GORE, LOOP_GORE_FRONT, wcurves, ROT_0,
                    (0.0, top_y, B.front_plane(lo, top_y)))
     b = flat_piece(names[1], world, GORE, LOOP_GORE_BACK, wcurves, ROT_Y180,
@@ -419,16 +443,26 @@ def cone_tilt(g: GoreShape, n: int) -> float:
     return math.degrees(math.asin(min(0.7, max(0.0, n * s / (math.pi * slant)))))
 
 
-def rect_skirt(top_w: float, hem_w: float, length: float, top_y: float,
+def rect_skirt(top_w: float, hem_for, centre_length: float, top_y: float,
                names: tuple[str, str] = ("skirt_front", "skirt_back")) -> list[Piece]:
-    """The 4-vertex skirt front/back hanging from a waistband (straight top, curved hem)."""
+    """The 4-vertex skirt front/back hanging from a waistband (straight top, curved hem).
+
+    `hem_for(side_length)` gives the hem width (cm) for a side height; `centre_length`
+    is measured at the centre, down to the hem's lowest point.
+    """
+    def shape(side: float) -> tuple[float, float, float]:
+        hem = hem_for(side)
+        return hem, (hem - top_w) / 2, side
+
+    length = _side_length(centre_length, shape, 0.6 * centre_length)
+    hem_w = hem_for(length)
     pts = _mirror_all({"r_top": pt(-top_w / 2, top_y), "r_hem": pt(-hem_w / 2, top_y - length)})
     s = (hem_w - top_w) / 2
     curves: dict = {}
     d = _arc_drop(hem_w, math.atan2(s, length))
     if d > 1e-3:
         curves[("r_hem", "l_hem")] = [pt(0.0, top_y - length - d)]
-    lo = top_y - length
+    lo = top_y - length - d / 2
     f = flat_piece(names[0], pts, RECT, LOOP_RECT_FRONT, curves, ROT_0,
                    (0.0, top_y, B.front_plane(lo, top_y)))
     b = flat_piece(names[1], pts, RECT, LOOP_RECT_BACK, curves, ROT_Y180,

@@ -42,14 +42,14 @@ BODICE: dict[str, Range] = {"bodice_length": (34.0, 41.0, 36.0),
 BODICE_WB: dict[str, Range] = {"bodice_length": (34.0, 40.0, 35.0),
                                "waist_width": (36.0, 48.0, 40.0),
                                "waistband_width": (3.0, 8.0, 5.0)}
-SKIRT: dict[str, Range] = {"skirt_length": (35.0, 100.0, 60.0),
+SKIRT: dict[str, Range] = {"skirt_length": (35.0, 95.0, 60.0),
                            "waist_girth": (74.0, 94.0, 80.0),
                            "hip_girth": (102.0, 118.0, 106.0), "flare": (1.05, 2.5, 1.4)}
-DRESS_SKIRT: dict[str, Range] = {"skirt_length": (35.0, 95.0, 60.0),
+DRESS_SKIRT: dict[str, Range] = {"skirt_length": (35.0, 88.0, 60.0),
                                  "hip_girth": (102.0, 118.0, 106.0), "flare": (1.05, 2.5, 1.4)}
 WAISTBAND: dict[str, Range] = {"waistband_width": (3.0, 10.0, 5.0)}
 LEGS: dict[str, Range] = {"hip_girth": (102.0, 120.0, 108.0), "crotch_drop": (1.0, 8.0, 4.0),
-                          "inseam": (6.0, 70.0, 62.0), "leg_width": (14.0, 40.0, 22.0),
+                          "inseam": (6.0, 68.0, 62.0), "leg_width": (14.0, 40.0, 22.0),
                           "front_crotch": (3.0, 8.0, 5.0), "back_crotch": (7.0, 14.0, 10.0)}
 PANTS: dict[str, Range] = {"waist_girth": (76.0, 100.0, 84.0), **LEGS}
 
@@ -75,7 +75,7 @@ PARAM_DOCS: dict[str, str] = {
     "bodice_length": "bodice length from the neck point to the waist seam, cm",
     "waist_width": "bodice width at the waist seam, per panel, cm",
     "waistband_width": "waistband height, cm",
-    "skirt_length": "skirt length from its top to the hem at the side seams, cm",
+    "skirt_length": "skirt length at the centre, from the top corners to the hem, cm",
     "waist_girth": "garment waist circumference, cm",
     "hip_girth": "garment hip circumference, cm",
     "flare": "hem circumference relative to the hip circumference",
@@ -240,7 +240,9 @@ def _wb_dress(p: dict) -> Built:
     top_y = waist_y - wb
     ww = p["waist_width"]
     t = _bodice_torso(p, waist_y)
-    hem = _rect_hem(ww, p["hip_girth"], p["flare"], p["skirt_length"], top_y - B.HIP_Y)
+    def hem(side: float) -> float:
+        return _rect_hem(ww, p["hip_girth"], p["flare"], side, top_y - B.HIP_Y)
+
     pieces = [C.bodice_back(t, False, "top_back"), C.bodice_front(t, False, "top_front")]
     pieces += C.rect_skirt(ww, hem, p["skirt_length"], top_y, ("skirt_front", "skirt_back"))
     pieces += C.waistband(ww, wb, waist_y - wb / 2, split=False)
@@ -300,8 +302,10 @@ def _skirt_gores(p: dict, fracs: list[float]) -> list[C.GoreShape]:
     t = (hip - waist) / (2 * n)
     s = (p["flare"] - 1) * hip / (2 * n)
     hd = B.WAIST_Y - B.HIP_Y
-    return [C.gore(f * hip - 2 * t, f * hip, f * hip + 2 * s, hd, p["skirt_length"])
-            for f in fracs]
+    widest = C.gore(max(fracs) * hip - 2 * t, max(fracs) * hip, max(fracs) * hip + 2 * s, hd,
+                    p["skirt_length"])
+    return [C.gore(f * hip - 2 * t, f * hip, f * hip + 2 * s, hd, p["skirt_length"],
+                   side_length=widest.length) for f in fracs]
 
 
 def _skirt2(p: dict) -> Built:
@@ -346,7 +350,9 @@ def _skirt_waistband(p: dict) -> Built:
     wb = p["waistband_width"]
     top_y = B.WAIST_Y - wb / 2
     top_w = p["waist_girth"] / 2
-    hem = _rect_hem(top_w, p["hip_girth"], p["flare"], p["skirt_length"], top_y - B.HIP_Y)
+    def hem(side: float) -> float:
+        return _rect_hem(top_w, p["hip_girth"], p["flare"], side, top_y - B.HIP_Y)
+
     f, b = C.rect_skirt(top_w, hem, p["skirt_length"], top_y, ("front", "back"))
     wbk, wf = C.waistband(top_w, wb, B.WAIST_Y, split=False)
     seams = side_seams("back", "r", "front", "r", hip=False)
