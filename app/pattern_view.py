@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from itertools import count
 
 import numpy as np
-from PySide6.QtCore import QPointF, QRect, QRectF, Qt, Signal
+from PySide6.QtCore import QPoint, QPointF, QRect, QRectF, Qt, Signal
 from PySide6.QtGui import (
     QBrush,
     QColor,
@@ -530,7 +530,7 @@ class PatternView(QGraphicsView):
             hits = [i for i in items if isinstance(i, kind)]
             if hits:
                 return hits[0]
-        for i in self.items(pos):
+        for i in self.items(QPoint(int(pos.x()), int(pos.y()))):
             if isinstance(i, PanelItem):
                 return i
         return None

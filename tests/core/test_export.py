@@ -87,7 +87,7 @@ def test_glb_round_trip_materials_and_stitch_extras(tmp_path):
     assert pairs == [["a", 1, "b", 1], ["a", 2, "b", 2]]
     # Stitched vertices coincide in x/y (the squares are stacked in z).
     a, b = scene.geometry["a"].vertices, scene.geometry["b"].vertices
-    for pa, ia, pb, ib in pairs:
+    for _pa, ia, _pb, ib in pairs:
         assert np.allclose(a[ia][:2], b[ib][:2])
     assert scene.metadata.get("stitch_pairs") == pairs
 
