@@ -23,6 +23,7 @@ N_SAMPLES_FAST = 95  # sampled patterns in the default run (5 per type)
 N_SAMPLES_FULL = 1000  # sampled patterns in the slow run
 STITCH_MAX_GAP_CM = 45.0  # 3D distance allowed between stitched edges' midpoints
 SEAM_LENGTH_RTOL = 0.01  # our seams match far tighter than validate's 10 %
+MIN_BODY_GAP_CM = 1.5  # laid-flat panels keep at least this far off the body
 
 
 def _reference_path(reference_dir, garment_type):
@@ -168,6 +169,33 @@ def test_placement_around_body():
                 assert pts[:, 2].min() > 0, (t, panel.name)
             if "back" in name and "wb" not in name:
                 assert pts[:, 2].max() < 0, (t, panel.name)
+
+
+def _panel_cloud(panel):
+    """Outline and interior grid points of a panel, placed in 3D (N, 3) cm."""
+    from matplotlib.path import Path as MPath
+
+    o = panel_outline(panel, 12)
+    lo, hi = o.min(0), o.max(0)
+    g = np.stack(np.meshgrid(np.linspace(lo[0], hi[0], 24), np.linspace(lo[1], hi[1], 24)),
+                 -1).reshape(-1, 2)
+    return place_points(panel, np.vstack([o, g[MPath(o).contains_points(g)]]))
+
+
+def test_panels_clear_of_the_body():
+    """Laid flat, no panel touches the T-pose body (draping starts from a clean state)."""
+    from nsm_core.body import body_signed_distance
+    from nsm_core.errors import ModelFileError
+
+    try:
+        body_signed_distance(np.zeros((1, 3)))
+    except ModelFileError:
+        pytest.skip("no body asset")
+    pats = [T.default_pattern(t) for t in T.TEMPLATE_TYPES] + _samples(38, seed=11)
+    for p in pats:
+        for panel in p.panels.values():
+            d = body_signed_distance(_panel_cloud(panel))
+            assert d.min() > MIN_BODY_GAP_CM, f"{p.name}/{panel.name}: {d.min():.2f} cm"
 
 
 def test_body_frame_matches_body_asset():
