@@ -195,7 +195,9 @@ class InterpolationDock(QDockWidget):
     def set_available(self, on: bool, reason: str = "") -> None:
         """Enable the dock (it needs the NSM model)."""
         self.source.setEnabled(on)
-        if not on:
+        if on:
+            self.b_label.setText("No garment B loaded.")
+        else:
             self.slider.setEnabled(False)
             self.apply_button.setEnabled(False)
             self.b_label.setText(reason)

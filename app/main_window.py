@@ -108,7 +108,8 @@ def format_timings(t: dict[str, float]) -> str:
     """'encode 2 ms · decode 14 ms · …' for the status bar."""
     names = {"encode_ms": "encode", "decode_ms": "decode", "readout_ms": "readout",
              "total_ms": "total", "rest_ms": "flat placement", "interp_ms": "interpolate"}
-    parts = [f"{names.get(k, k.removesuffix('_ms'))} {v:.0f} ms" for k, v in t.items()]
+    parts = [f"{names.get(k, k.removesuffix('_ms'))} "
+             + (f"{v / 1e3:.1f} s" if v >= 10_000 else f"{v:.0f} ms") for k, v in t.items()]
     return " · ".join(parts)
 
 
@@ -210,6 +211,7 @@ class MainWindow(QMainWindow):
         self.interp_dock.apply_requested.connect(self.apply_interpolation)
         self.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, self.swap_dock)
         self.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, self.interp_dock)
+        self.resizeDocks([self.swap_dock], [290], Qt.Orientation.Horizontal)
         self.swap_dock.set_available(False, "Loading the NSM model…")
         self.interp_dock.set_available(False, "Loading the NSM model…")
 
@@ -317,8 +319,19 @@ class MainWindow(QMainWindow):
         m.addAction(self._action("&About NSM Studio", self._about))
 
         tb = self.pattern_toolbar
-        tb.addAction(self.undo_action)
-        tb.addAction(self.redo_action)
+        # Toolbar buttons with short fixed labels (the menu items carry the command name
+        # and the shortcuts; one shortcut bound twice would be ambiguous).
+        stack = self.doc.undo_stack
+        undo_tb = self._action("Undo", stack.undo, tip="Undo (Ctrl+Z)")
+        redo_tb = self._action("Redo", stack.redo, tip="Redo (Ctrl+Shift+Z)")
+        undo_tb.setEnabled(stack.canUndo())
+        redo_tb.setEnabled(stack.canRedo())
+        stack.canUndoChanged.connect(undo_tb.setEnabled)
+        stack.canRedoChanged.connect(redo_tb.setEnabled)
+        stack.undoTextChanged.connect(lambda t: undo_tb.setToolTip(f"Undo {t} (Ctrl+Z)"))
+        stack.redoTextChanged.connect(lambda t: redo_tb.setToolTip(f"Redo {t} (Ctrl+Shift+Z)"))
+        tb.addAction(undo_tb)
+        tb.addAction(redo_tb)
         tb.addSeparator()
         tb.addAction(self.symmetric_action)
         tb.addAction(self.ghost_action)
@@ -590,6 +603,7 @@ class MainWindow(QMainWindow):
         job.finished.connect(self._on_drape_thread_finished)
         self._drape_job = job
         self._drape_pattern = self.doc.pattern
+        self.progress.setRange(0, 0)  # busy until the solver reports (set-up takes a while)
         self.progress.setValue(0)
         self.progress.setVisible(True)
         self.cancel_button.setVisible(True)
@@ -607,6 +621,8 @@ class MainWindow(QMainWindow):
             self._drape_job.cancel()
 
     def _on_drape_progress(self, fraction: float, message: str) -> None:
+        if self.progress.maximum() == 0:
+            self.progress.setRange(0, 1000)
         self.progress.setValue(int(fraction * 1000))
         self.progress.setFormat(f"drape {fraction:.0%}")
 
@@ -810,7 +826,10 @@ class MainWindow(QMainWindow):
     def showEvent(self, event) -> None:  # noqa: N802 - Qt's name
         """Fit the pattern once the view has its real size."""
         super().showEvent(event)
-        QTimer.singleShot(0, self.pattern_view.fit)
+        if not getattr(self, "_shown_once", False):
+            self._shown_once = True
+            # Lay the panels out for the view's real shape, then fit them.
+            QTimer.singleShot(0, self.pattern_view.relayout)
 
 
 def process_deferred_deletes() -> None:

@@ -159,6 +159,7 @@ class PanelItem(QGraphicsPathItem):
     def __init__(self, name: str, fill: QColor):
         super().__init__()
         self.name = name
+        self.base_fill = QColor(fill)
         self.setBrush(QBrush(fill))
         self.setPen(Qt.PenStyle.NoPen)
         self.setZValue(0)
@@ -341,6 +342,22 @@ class PatternView(QGraphicsView):
             self.scene().addItem(item)
             self._preview.append(item)
 
+    def _layout(self, pattern: SewingPattern) -> dict[str, np.ndarray]:
+        """Flat-lay offsets whose rows best fill this view's shape (largest fit scale)."""
+        vw, vh = max(self.viewport().width(), 400), max(self.viewport().height(), 400)
+        best, best_scale = None, -1.0
+        for row_width in (60, 90, 120, 160, 200, 260, 340, 450, 600):
+            offsets = layout_panels(pattern, row_width=row_width)
+            lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
+            for name, p in pattern.panels.items():
+                pts = p.vertices + offsets[name]
+                lo, hi = np.minimum(lo, pts.min(0)), np.maximum(hi, pts.max(0))
+            w, h = np.maximum(hi - lo, 1e-6)
+            scale = min(vw / w, vh / h)
+            if scale > best_scale * 1.02:  # prefer the earlier (narrower) on near ties
+                best, best_scale = offsets, scale
+        return best
+
     # --- building / syncing ------------------------------------------------------------
     def _on_pattern_changed(self, structural: bool) -> None:
         if structural or self._structure_changed():
@@ -374,7 +391,7 @@ class PatternView(QGraphicsView):
             self._selected_panel = ""
             self.panel_selected.emit("")
         if set(self._offsets) != set(pattern.panels):
-            self._offsets = layout_panels(pattern)
+            self._offsets = self._layout(pattern)
         stitch_of = {}
         for k, s in enumerate(pattern.stitches):
             for side in s.sides():
@@ -484,8 +501,11 @@ class PatternView(QGraphicsView):
         """Selection and hover highlights."""
         for name, item in self._panels.items():
             sel = name == self._selected_panel
-            item.setPen(_pen("#1565c0", 3.0) if sel else Qt.PenStyle.NoPen)
-            item.setZValue(0.5 if sel else 0)
+            # A wide halo under the edge strokes, and a stronger fill.
+            item.setPen(_pen(_qcolor("#1e88e5", 150), 9.0) if sel else QPen(Qt.PenStyle.NoPen))
+            fill = QColor(item.base_fill)
+            fill.setAlpha(150 if sel else item.base_fill.alpha())
+            item.setBrush(QBrush(fill))
         for edges in self._edges.values():
             for e in edges:
                 if e.ref == self._hover_edge or e.ref == self._selected_edge:

@@ -86,6 +86,7 @@ def test_mouse_drag_of_vertex_changes_mesh_locally(make_window, qtbot):
     before = w.current_mesh
     view = w.pattern_view
     key = HandleKey("front", 4)  # hem corner at (-27, -42) cm
+    view.centerOn(view.handle_item(key).scenePos())  # on screen (see the hover test)
     p0 = view_pos(w, key)
     px = view.transform().m11()
     target = p0 + QPoint(int(-5 * px), int(5 * px))  # 5 cm left, 5 cm down
@@ -181,6 +182,7 @@ def test_selecting_a_panel_shows_name_slot_and_group(make_window, qtbot):
     w = make_window()
     view = w.pattern_view
     centre = load_pattern(TEE).panels["back"].vertices.mean(0)
+    view.centerOn(view.scene_point("back", centre + [0, -15]))
     pos = view.mapFromScene(view.scene_point("back", centre + [0, -15]))
     qtbot.mouseClick(view.viewport(), Qt.MouseButton.LeftButton, pos=pos)
     assert view.selected_panel() == "back"
@@ -193,6 +195,9 @@ def test_hovered_edge_shows_its_length(make_window, qtbot):
     view = w.pattern_view
     p = load_pattern(TEE).panels["front"]
     mid = (p.vertices[4] + p.vertices[5]) / 2  # the hem, 54 cm
+    # Bring it to the view centre: pytest-xvfb's default screen (800×600) is smaller than
+    # the window, and hover events off the screen are not delivered.
+    view.centerOn(view.scene_point("front", mid))
     qtbot.mouseMove(view.viewport(), view.mapFromScene(view.scene_point("front", mid)))
     qtbot.wait(20)
     assert "54.0 cm" in view._length_tag.text()
