@@ -418,3 +418,40 @@ def test_screenshot_mode_saves_window_grab(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     img = QImage(str(out))
     assert img.width() == 1200 and img.height() == 760
+
+
+def test_gui_never_waits_for_a_slow_model_and_requests_coalesce(make_window, qtbot):
+    from .fakes import FakeGarmentModel
+
+    w = make_window(model_factory=lambda: FakeGarmentModel(delay_s=0.25))
+    calls = w.model.calls["mesh"]
+    view = w.pattern_view
+    key = HandleKey("front", 5)
+    start = view.handle_item(key).scenePos()
+    t0 = __import__("time").perf_counter()
+    view.begin_drag(key)
+    for k in range(1, 11):
+        assert view.drag_to(QPointF(start.x() + 0.4 * k, start.y()))
+        qtbot.wait(5)
+    view.end_drag()
+    gui_s = __import__("time").perf_counter() - t0
+    assert gui_s < 1.5  # ten meshes at 0.25 s each would take 2.5 s
+    settle(qtbot, w)
+    qtbot.waitUntil(lambda: w.current_mesh is not None and w.worker.is_idle(), timeout=10_000)
+    ran = w.model.calls["mesh"] - calls
+    assert 1 <= ran < 10
+    # The last mesh is the one of the final pattern.
+    expect = w.model.mesh(w.doc.encodable).readout
+    assert np.array_equal(w.current_mesh.mesh.vertices, expect.mesh.vertices)
+
+
+@pytest.mark.parametrize("rel", ["templates/basic_tee/jacket_hood.json",
+                                 "templates/skirts/skirt_8_panels.json",
+                                 "samples/tee_0ADQ2LDQJA/specification.json"])
+def test_opens_reference_templates_and_dataset_specifications(make_window, qtbot,
+                                                              reference_dir, rel):
+    w = make_window()
+    path = reference_dir / rel
+    mesh = wait_mesh(qtbot, w, lambda: w.open_file(path))
+    assert w.doc.path == path and set(mesh.panel_names) <= set(w.doc.pattern.panels)
+    assert len(mesh.mesh.faces) > 0
