@@ -1,6 +1,7 @@
 """Off-screen renders (pyvista through EGL, no X needed): the body, draped garments.
 
-`python -m tools.render body` rewrites docs/body.png from the committed body assets.
+`python -m tools.render body` rewrites docs/body.png from the committed body assets;
+`python -m tools.render dataset --data DIR` draws the dataset contact sheet.
 """
 
 from __future__ import annotations
@@ -52,13 +53,90 @@ def render_body(display: trimesh.Trimesh, collision: trimesh.Trimesh, path: Path
 def main() -> None:
     """Command line: `python -m tools.render body`."""
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=["body"])
-    ap.add_argument("--out", type=Path, default=REPO / "docs" / "body.png")
+    ap.add_argument("what", choices=["body", "dataset"])
+    ap.add_argument("--data", type=Path, default=REPO / "data" / "garments",
+                    help="dataset folder (for 'dataset')")
+    ap.add_argument("--per-type", type=int, default=2)
+    ap.add_argument("--out", type=Path)
     args = ap.parse_args()
-    from nsm_core.body import load_body
+    if args.what == "body":
+        from nsm_core.body import load_body
 
-    render_body(load_body("display"), load_body("collision"), args.out)
-    print(f"wrote {args.out}")
+        out = args.out or REPO / "docs" / "body.png"
+        render_body(load_body("display"), load_body("collision"), out)
+    else:
+        out = args.out or REPO / "docs" / "dataset_contact_sheet.png"
+        dataset_contact_sheet(args.data, out, args.per_type)
+    print(f"wrote {out}")
+
+
+
+def _garment_plotter(size: int, views: int):
+    import pyvista as pv
+
+    p = pv.Plotter(off_screen=True, shape=(1, views), window_size=(size * views, size))
+    return p
+
+
+def render_on_body(meshes: list[tuple[trimesh.Trimesh, np.ndarray]], body: trimesh.Trimesh,
+                   directions: list[tuple[float, float, float]], size: int = 256,
+                   path: Path | None = None, scale: float | None = None) -> np.ndarray:
+    """Render garments (mesh, per-face RGB (F, 3) in [0, 1]) on the body from each
+    direction; returns the (size, size·len(directions), 3) uint8 image (and writes it)."""
+    import pyvista as pv
+
+    plotter = _garment_plotter(size, len(directions))
+    lo = np.min([m.bounds[0] for m, _ in meshes] + [body.bounds[0]], axis=0)
+    hi = np.max([m.bounds[1] for m, _ in meshes] + [body.bounds[1]], axis=0)
+    centre = (lo + hi) / 2
+    for i, d in enumerate(directions):
+        plotter.subplot(0, i)
+        plotter.set_background("white")
+        plotter.add_mesh(_pv_mesh(body), color="#d9c6b0", smooth_shading=True)
+        for mesh, colours in meshes:
+            pm = _pv_mesh(mesh)
+            pm.cell_data["rgb"] = (np.asarray(colours) * 255).astype(np.uint8)
+            plotter.add_mesh(pm, scalars="rgb", rgb=True, smooth_shading=False)
+        plotter.camera_position = [tuple(centre + 500.0 * np.asarray(d)), tuple(centre),
+                                   (0.0, 1.0, 0.0)]
+        plotter.enable_parallel_projection()
+        plotter.reset_camera()
+        plotter.camera.parallel_scale = scale or 0.55 * float(hi[1] - lo[1])
+    img = plotter.screenshot(str(path) if path else None, return_img=True)
+    plotter.close()
+    return img
+
+
+def dataset_contact_sheet(root: Path, out: Path, per_type: int = 2, size: int = 256) -> None:
+    """Front and side renders of `per_type` garments of every type: one PNG grid."""
+    from PIL import Image, ImageDraw
+
+    from nsm_core.body import load_body
+    from nsm_core.colors import panel_rgb
+    from nsm_core.data import GarmentDataset
+
+    ds = GarmentDataset(root)
+    body = load_body("display")
+    types = sorted({r.type for r in ds.records()})
+    tiles = []
+    for t in types:
+        row = []
+        for rec in ds.records(types=[t])[:per_type]:
+            g = ds.load(rec)
+            mesh = g.box.to_trimesh(g.positions)
+            colours = np.array([panel_rgb(int(p)) for p in g.box.face_panel])
+            img = render_on_body([(mesh, colours)], body, [(0, 0, 1), (1, 0, 0)], size)
+            im = Image.fromarray(img)
+            ImageDraw.Draw(im).text((4, 4), rec.id, fill=(0, 0, 0))
+            row.append(im)
+        tiles.append(row)
+    w = 2 * size * per_type
+    sheet = Image.new("RGB", (w, size * len(tiles)), "white")
+    for r, row in enumerate(tiles):
+        for c, im in enumerate(row):
+            sheet.paste(im, (c * 2 * size, r * size))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sheet.save(out)
 
 
 if __name__ == "__main__":
