@@ -93,11 +93,10 @@ class SwapDock(QDockWidget):
                 if group not in present:
                     combo.setCurrentIndex(0)
                     continue
-                v = present[group] or ""
-                i = combo.findData(v) if v else -1
+                v = present[group] or "__current__"  # present, variant unknown
+                i = combo.findData(v)
                 if i < 0:
-                    label = v or "(current)"
-                    combo.addItem(label, v or "__current__")
+                    combo.addItem("(current)" if v == "__current__" else v, v)
                     i = combo.count() - 1
                 combo.setCurrentIndex(i)
 

@@ -359,6 +359,7 @@ class MainWindow(QMainWindow):
                               "2D; the other panels are meshed", 30_000)
 
     def _on_panel_selected(self, name: str) -> None:
+        self.viewport.highlight_panel(name)
         if not name:
             self.info_label.setText("Click a panel to see its name, slot and group.")
             return

@@ -75,6 +75,9 @@ class Viewport(QWidget):
         self._seams_visible = True
         self._wireframe = False
         self._has_mesh = False
+        self._base_rgb = np.zeros((0, 3), np.uint8)
+        self._names: list[str] = []
+        self._highlight = ""
         self.plotter.add_axes(interactive=False, line_width=2)
         self._make_actions()
         self.view_front()
@@ -123,8 +126,10 @@ class Viewport(QWidget):
         pid = np.asarray(readout.panel_id, dtype=np.int64)
         rgb = (colour_of[pid] * 255).astype(np.uint8) if len(colour_of) else \
             np.zeros((len(v), 3), np.uint8)
+        self._base_rgb = rgb
+        self._names = list(readout.panel_names)
         new = pv.PolyData(v, _faces_vtk(readout.mesh.faces))
-        new.point_data["rgb"] = rgb
+        new.point_data["rgb"] = self._shaded_rgb(pid)
         new.point_data["panel_id"] = pid
         # trimesh's area-weighted vertex normals: smooth shading without pyvista copying
         # the dataset (which smooth_shading=True would do, breaking in-place updates).
@@ -147,6 +152,26 @@ class Viewport(QWidget):
         self._has_mesh = True
         self.plotter.render()
         self.mesh_shown.emit()
+
+    def _shaded_rgb(self, pid: np.ndarray) -> np.ndarray:
+        """Panel colours, the non-highlighted panels faded when one is highlighted."""
+        rgb = self._base_rgb
+        if not self._highlight or self._highlight not in self._names:
+            return rgb
+        other = pid != self._names.index(self._highlight)
+        out = rgb.astype(np.float32)
+        out[other] = 0.35 * out[other] + 0.65 * 215.0  # towards light grey
+        return out.astype(np.uint8)
+
+    def highlight_panel(self, name: str) -> None:
+        """Emphasise one panel (the 2D selection) by fading the others; '' for none."""
+        self._highlight = name
+        if not self._has_mesh:
+            return
+        self._garment.point_data["rgb"] = self._shaded_rgb(
+            np.asarray(self._garment.point_data["panel_id"]))
+        self._garment.Modified()
+        self.plotter.render()
 
     def has_mesh(self) -> bool:
         """True once a garment mesh has been shown."""

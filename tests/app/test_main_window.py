@@ -117,7 +117,11 @@ def test_undo_restores_exact_mesh_and_redo_reapplies(make_window, qtbot):
     w = make_window()
     original = w.doc.pattern
     first = w.current_mesh
+    poly, actor = w.viewport.garment, w.viewport._garment_actor
     wait_mesh(qtbot, w, lambda: drag(w, HandleKey("back", 4), (3.0, -2.0)))
+    # The viewport updated its one PolyData in place (same actor, same dataset).
+    assert w.viewport.garment is poly and w.viewport._garment_actor is actor
+    assert np.array_equal(poly.points, w.current_mesh.mesh.vertices)
     edited = w.current_mesh
     assert not np.array_equal(panel_vertices(first, "back"), panel_vertices(edited, "back"))
     undone = wait_mesh(qtbot, w, w.undo_action.trigger)
@@ -188,6 +192,12 @@ def test_selecting_a_panel_shows_name_slot_and_group(make_window, qtbot):
     assert view.selected_panel() == "back"
     text = w.info_label.text()
     assert "back" in text and "shirt_back" in text and "Shirt torso" in text
+    # The 3D view fades the other panels.
+    rgb = np.asarray(w.viewport.garment.point_data["rgb"])
+    pid = np.asarray(w.viewport.garment.point_data["panel_id"])
+    back = w.current_mesh.panel_names.index("back")
+    assert np.array_equal(rgb[pid == back], w.viewport._base_rgb[pid == back])
+    assert not np.array_equal(rgb[pid != back], w.viewport._base_rgb[pid != back])
 
 
 def test_hovered_edge_shows_its_length(make_window, qtbot):
