@@ -56,7 +56,9 @@ def main(argv: list[str] | None = None) -> int:
             window.close()
             app.quit()
 
-        def on_mesh(_kind: str) -> None:
+        def on_mesh(kind: str) -> None:
+            if kind == "rest" and window.model_state == "loading":
+                return  # the placeholder shown while the model loads: wait for NSM's mesh
             window.mesh_ready.disconnect(on_mesh)
             QTimer.singleShot(400, grab)  # let layouts and the 3D view settle
 

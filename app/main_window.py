@@ -99,7 +99,7 @@ def compute_mesh(model: Any, pattern: SewingPattern, encodable: SewingPattern | 
     res = model.mesh(encodable)
     try:
         ghost = model.ghost_outlines(encodable)
-    except NSMError:
+    except Exception:  # noqa: BLE001 - the ghost is a hint; never lose the mesh over it
         ghost = None
     return MeshJobResult("nsm", res.readout, dict(res.timings), ghost)
 
@@ -173,7 +173,12 @@ class MainWindow(QMainWindow):
             host.model = factory()
             return host.model
 
+        self.model_state = "loading"  # then "ready" or "missing"
         self.worker.start()
+        # The flat placement first (milliseconds), so the garment is on screen while the
+        # model loads; the NSM mesh replaces it once the model is ready.
+        pattern0 = self.doc.pattern.copy()
+        self.worker.submit("mesh", lambda: rest_mesh(pattern0))
         self.worker.submit("model", load_model)
         self._set_model_label("NSM model: loading…")
 
@@ -398,6 +403,7 @@ class MainWindow(QMainWindow):
     def _on_job_done(self, channel: str, seq: int, result: Any, elapsed_ms: float) -> None:
         if channel == "model":
             self._model_loaded = True
+            self.model_state = "ready"
             self._set_model_label("NSM model: ready")
             self.swap_dock.set_available(True)
             self.interp_dock.set_available(True)
@@ -418,6 +424,7 @@ class MainWindow(QMainWindow):
     def _on_job_failed(self, channel: str, seq: int, exc: Exception) -> None:
         if channel == "model":
             self._model_loaded = False
+            self.model_state = "missing"
             self._model_error = str(exc)
             self._set_model_label("NSM model: not available")
             reason = "Needs the NSM model (not available)."

@@ -236,6 +236,7 @@ class PatternView(QGraphicsView):
         self.setRenderHints(QPainter.RenderHint.Antialiasing
                             | QPainter.RenderHint.TextAntialiasing)
         self.setViewportUpdateMode(QGraphicsView.ViewportUpdateMode.FullViewportUpdate)
+        self.setCacheMode(QGraphicsView.CacheModeFlag.CacheBackground)  # the grid
         self.setTransformationAnchor(QGraphicsView.ViewportAnchor.AnchorUnderMouse)
         self.setResizeAnchor(QGraphicsView.ViewportAnchor.AnchorViewCenter)
         self.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
@@ -621,6 +622,7 @@ class PatternView(QGraphicsView):
         s = self.transform().m11()
         factor = min(max(factor, MIN_SCALE / s), MAX_SCALE / s)
         self.scale(factor, factor)
+        self.resetCachedContent()  # the grid spacing depends on the zoom
         self._update_length_tag()
 
     def keyPressEvent(self, event) -> None:  # noqa: N802 - Qt's name
@@ -679,6 +681,7 @@ class PatternView(QGraphicsView):
     # --- painting -----------------------------------------------------------------------------
     def drawBackground(self, painter: QPainter, rect: QRectF) -> None:  # noqa: N802
         """Paper colour and a cm grid (1/5/10 cm minor, 10/50 cm major lines)."""
+        painter.setRenderHint(QPainter.RenderHint.Antialiasing, False)  # crisp and cheap
         painter.fillRect(rect, QColor("#fafaf7"))
         px = self.transform().m11()
         minor = next((s for s in (1.0, 5.0, 10.0, 50.0) if s * px >= 7), 100.0)

@@ -47,10 +47,13 @@ def make_window(qtbot, qapp):
         windows.append(w)
         with qtbot.waitSignal(w.mesh_ready, timeout=MESH_TIMEOUT_MS, raising=wait):
             w.show()
-        # The first mesh may be the model-less one when the model is slow to load; wait
-        # until the worker is idle so each test starts from a settled window.
-        qtbot.waitUntil(w.worker.is_idle, timeout=MESH_TIMEOUT_MS)
-        qtbot.wait(20)
+        # The first mesh is the flat placement shown while the model loads; wait for the
+        # model's verdict and its mesh, so each test starts from a settled window.
+        if wait:
+            qtbot.waitUntil(lambda: w.model_state != "loading", timeout=MESH_TIMEOUT_MS)
+            settle(qtbot, w)
+            qtbot.waitUntil(lambda: w.worker.is_idle() and (
+                w.model_state != "ready" or w.current_kind == "nsm"), timeout=MESH_TIMEOUT_MS)
         return w
 
     yield make

@@ -433,7 +433,7 @@ def test_screenshot_mode_saves_window_grab(tmp_path):
 def test_gui_never_waits_for_a_slow_model_and_requests_coalesce(make_window, qtbot):
     from .fakes import FakeGarmentModel
 
-    w = make_window(model_factory=lambda: FakeGarmentModel(delay_s=0.25))
+    w = make_window(model_factory=lambda: FakeGarmentModel(delay_s=0.4))
     calls = w.model.calls["mesh"]
     view = w.pattern_view
     key = HandleKey("front", 5)
@@ -445,7 +445,9 @@ def test_gui_never_waits_for_a_slow_model_and_requests_coalesce(make_window, qtb
         qtbot.wait(5)
     view.end_drag()
     gui_s = __import__("time").perf_counter() - t0
-    assert gui_s < 1.5  # ten meshes at 0.25 s each would take 2.5 s
+    # Waiting for ten meshes at 0.4 s each would take 4 s; the GUI only pays for its own
+    # work (validation, the 2D update, showing the meshes that did arrive).
+    assert gui_s < 3.0
     settle(qtbot, w)
     qtbot.waitUntil(lambda: w.current_mesh is not None and w.worker.is_idle(), timeout=10_000)
     ran = w.model.calls["mesh"] - calls
@@ -465,3 +467,26 @@ def test_opens_reference_templates_and_dataset_specifications(make_window, qtbot
     mesh = wait_mesh(qtbot, w, lambda: w.open_file(path))
     assert w.doc.path == path and set(mesh.panel_names) <= set(w.doc.pattern.panels)
     assert len(mesh.mesh.faces) > 0
+
+
+def test_wheel_zooms_and_right_drag_pans_the_pattern(make_window, qtbot):
+    from PySide6.QtCore import QPointF as P
+    from PySide6.QtGui import QWheelEvent
+
+    w = make_window()
+    view = w.pattern_view
+    vp = view.viewport()
+    centre = QPoint(vp.width() // 2, vp.height() // 2)
+    s0 = view.transform().m11()
+    ev = QWheelEvent(P(centre), P(view.mapToGlobal(centre)), QPoint(0, 0), QPoint(0, 240),
+                     Qt.MouseButton.NoButton, Qt.KeyboardModifier.NoModifier,
+                     Qt.ScrollPhase.NoScrollPhase, False)
+    view.wheelEvent(ev)
+    assert view.transform().m11() == pytest.approx(s0 * 1.0015 ** 240, rel=1e-3)
+    before = view.mapToScene(centre)
+    qtbot.mousePress(vp, Qt.MouseButton.RightButton, pos=centre)
+    qtbot.mouseMove(vp, centre + QPoint(60, 30))
+    qtbot.mouseRelease(vp, Qt.MouseButton.RightButton, pos=centre + QPoint(60, 30))
+    after = view.mapToScene(centre)
+    assert after.x() < before.x() - 1 and after.y() < before.y() - 0.5
+    assert w.doc.undo_stack.count() == 0  # panning never edits
