@@ -1,0 +1,57 @@
+"""`nsm train`: fit the encoder and train decoder D on a built dataset."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Register `nsm train`."""
+    p = sub.add_parser("train", help="train decoder D (resumes RUN when it has a checkpoint)")
+    p.add_argument("--data", required=True, help="dataset folder (nsm dataset build --out)")
+    p.add_argument("--out", required=True, help="run folder: checkpoints, log, encoder")
+    p.add_argument("--res", type=int, default=64, choices=(32, 64, 128, 256),
+                   help="UV map resolution")
+    p.add_argument("--epochs", type=int, default=40, help="total epochs, resumed ones included")
+    p.add_argument("--batch", type=int, default=8, help="garments per batch")
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    p.add_argument("--frames", default=None,
+                   help="uv_frames.json to use (default: the shipped frames, else fitted)")
+    p.add_argument("--w-rec", type=float, default=1.0)
+    p.add_argument("--w-inn", type=float, default=1e-3)
+    p.add_argument("--w-int", type=float, default=1e-4)
+    p.add_argument("--w-nor", type=float, default=1e-2)
+    p.add_argument("--max-steps", type=int, default=None, help="cap steps per epoch (smoke runs)")
+    p.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True,
+                   help="continue from RUN/checkpoint.pt when there is one (default)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_train)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    """Run the training; prints one line per epoch and a final summary."""
+    from ..data.shards import DatasetError
+    from ..errors import NSMError
+    from .losses import LossWeights
+    from .train import TrainConfig, train
+
+    if args.resume is False and (Path(args.out) / "checkpoint.pt").is_file():
+        print(f"nsm train: {args.out} has a checkpoint; --no-resume starts over and "
+              "overwrites it", file=sys.stderr)
+    cfg = TrainConfig(data=args.data, out=args.out, res=args.res, epochs=args.epochs,
+                      batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads,
+                      frames=args.frames, resume=args.resume, max_steps=args.max_steps,
+                      weights=LossWeights(args.w_rec, args.w_inn, args.w_int, args.w_nor))
+    try:
+        out = train(cfg, progress=not args.no_progress)
+    except (NSMError, DatasetError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    last = out["history"][-1] if out["history"] else {}
+    print(f"{out['run']}: {out['epochs']} epochs; last train loss "
+          f"{last.get('train_total', float('nan')):.4f}")
+    return 0

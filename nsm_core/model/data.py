@@ -1,0 +1,304 @@
+"""Training data: baked per-slot maps of dataset garments, cached, batched for D.
+
+Each garment is baked once per resolution into `DIR/cache_<res>/<id>.npz`: per present
+slot its mask (R, R) bool, UV-position map (R, R, 3) float32 cm and normal map
+(R, R, 3) float32; per stitch the two slots and k paired sample points of the stitched
+edges in grid_sample coordinates; and the pattern JSON (γ is computed from it with the
+run's encoder). A cache file records the frames it was baked in: a file baked in other
+frames, or an unreadable one, is baked again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import zipfile
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from ..panels import Registry, load_registry, slots_of
+from ..pattern.geometry import panel_outline, place_points, sample_edge
+from ..pattern.io import pattern_from_dict, pattern_to_dict
+from ..pattern.model import SewingPattern
+from ..uv.frames import SlotFrame, fit_frames, panel_points_in_frame
+
+CACHE_VERSION = 1
+STITCH_SAMPLES = 16  # paired points per stitched edge for L_int
+_AMBIGUOUS = 0.8  # as the box mesh: the other pairing must be clearly closer to win
+
+
+def frames_digest(frames: dict[str, SlotFrame]) -> str:
+    """SHA-1 of the frames (slot, origin, extent), to tell which frames a cache used."""
+    data = sorted((s, [round(v, 9) for v in f.origin], round(f.extent, 9))
+                  for s, f in frames.items())
+    return hashlib.sha1(json.dumps(data).encode()).hexdigest()
+
+
+def frames_from_patterns(patterns: Iterable[SewingPattern], reg: Registry | None = None
+                         ) -> dict[str, SlotFrame]:
+    """Slot frames fitted to the canonical outlines of the given patterns (fit_frames)."""
+    outlines: dict[str, list[np.ndarray]] = {}
+    for p in patterns:
+        for name, a in slots_of(p, reg).items():
+            panel = p.panels[name]
+            outlines.setdefault(a.slot, []).append(
+                panel_points_in_frame(panel, panel_outline(panel, 16)))
+    return fit_frames(outlines)
+
+
+def stitch_reversed(pattern: SewingPattern) -> list[bool]:
+    """Per stitch: does a[i] pair b[n−1−i]? The box mesh's rule, from the 3D placement.
+
+    The Korosteleva convention (two counter-clockwise loops meet with opposite
+    directions; right-to-wrong seams run the same way) holds unless the placed endpoints
+    clearly say otherwise. Checked on the reference templates: no seam pairs forward.
+    """
+    out = []
+    for s in pattern.stitches:
+        pa, pb = (place_points(pattern.panels[r.panel],
+                               sample_edge(pattern.panels[r.panel],
+                                           pattern.panels[r.panel].edges[r.edge], 2))
+                  for r in s.sides())
+        rev = np.linalg.norm(pa[0] - pb[-1]) + np.linalg.norm(pa[-1] - pb[0])
+        fwd = np.linalg.norm(pa[0] - pb[0]) + np.linalg.norm(pa[-1] - pb[-1])
+        out.append(bool(rev < _AMBIGUOUS * fwd) if s.right_wrong
+                   else not bool(fwd < _AMBIGUOUS * rev))
+    return out
+
+
+def stitch_uv(pattern: SewingPattern, frames: dict[str, SlotFrame], k: int = STITCH_SAMPLES,
+              reversed_: list[bool] | None = None, reg: Registry | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Paired stitch samples: slot indices (S, 2) int64 (registry slot order) and
+    grid_sample coords (S, 2, k, 2) float32 of k arc-length-uniform points per side.
+
+    Side b is reversed where the seam pairs a[i] with b[k−1−i] (`reversed_`, default
+    `stitch_reversed`; pass the box mesh's `stitch_reversed` for draped data).
+    """
+    reg = reg or load_registry()
+    order = {s: i for i, s in enumerate(reg.slot_names)}
+    slot_of = {name: a.slot for name, a in slots_of(pattern, reg).items()}
+    rev = stitch_reversed(pattern) if reversed_ is None else list(reversed_)
+    slots, uvs = [], []
+    for s, r in zip(pattern.stitches, rev, strict=True):
+        sides = []
+        for ref in s.sides():
+            panel = pattern.panels[ref.panel]
+            pts = panel_points_in_frame(panel, sample_edge(panel, panel.edges[ref.edge], k))
+            sides.append(frames[slot_of[ref.panel]].to_unit(pts))
+        if r:
+            sides[1] = sides[1][::-1]
+        slots.append([order[slot_of[s.a.panel]], order[slot_of[s.b.panel]]])
+        uvs.append(np.stack(sides))
+    return (np.array(slots, dtype=np.int64).reshape(-1, 2),
+            np.array(uvs, dtype=np.float32).reshape(-1, 2, k, 2))
+
+
+def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Compressed .npz written atomically (temp file + rename)."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def bake_item(garment, res: int, frames: dict[str, SlotFrame], k: int = STITCH_SAMPLES,
+              reg: Registry | None = None) -> dict[str, np.ndarray]:
+    """Cache arrays of one dataset Garment (pattern, positions, box) at resolution `res`."""
+    from ..uv.garment import bake_garment
+
+    reg = reg or load_registry()
+    order = {s: i for i, s in enumerate(reg.slot_names)}
+    maps = bake_garment(garment.pattern, garment.box, garment.positions, res, frames)
+    slots = sorted(maps, key=order.__getitem__)
+    rev = getattr(garment.box, "stitch_reversed", None) or None
+    st_slots, st_uv = stitch_uv(garment.pattern, frames, k, rev, reg)
+    return {
+        "version": np.array(CACHE_VERSION),
+        "frames": np.frombuffer(frames_digest(frames).encode(), np.uint8),
+        "pattern": np.frombuffer(json.dumps(pattern_to_dict(garment.pattern)).encode(),
+                                 np.uint8),
+        "slots": np.array([order[s] for s in slots], dtype=np.int64),
+        "mask": np.stack([maps[s].mask for s in slots]),
+        "position": np.stack([maps[s].position for s in slots]).astype(np.float32),
+        "normal": np.stack([maps[s].normal for s in slots]).astype(np.float32),
+        "stitch_slots": st_slots,
+        "stitch_uv": st_uv,
+    }
+
+
+def _read_cache(path: Path, digest: str) -> dict[str, np.ndarray] | None:
+    """The arrays of a cache file, or None when missing, unreadable or baked otherwise."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            d = {k: z[k] for k in z.files}
+        if int(d["version"]) != CACHE_VERSION or d["frames"].tobytes().decode() != digest:
+            return None
+        return d
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        return None
+
+
+class MapDataset(Dataset):
+    """Dataset garments as baked maps at one resolution; items are dicts of numpy arrays.
+
+    `records` are GarmentRecords of `dataset` (a GarmentDataset). `build_cache()` bakes
+    the missing cache files; `set_encoder(enc)` computes every item's γ.
+    """
+
+    def __init__(self, dataset, records: list, res: int, frames: dict[str, SlotFrame],
+                 stitch_samples: int = STITCH_SAMPLES, reg: Registry | None = None):
+        self.dataset = dataset
+        self.records = list(records)
+        self.res = int(res)
+        self.frames = frames
+        self.k = int(stitch_samples)
+        self.reg = reg or load_registry()
+        self.dir = Path(dataset.root) / f"cache_{self.res}"
+        self.digest = frames_digest(frames)
+        self.gamma: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def path(self, i: int) -> Path:
+        """Cache file of item i."""
+        return self.dir / f"{self.records[i].id}.npz"
+
+    def _arrays(self, i: int) -> dict[str, np.ndarray]:
+        d = _read_cache(self.path(i), self.digest)
+        if d is None:
+            self.dir.mkdir(parents=True, exist_ok=True)
+            d = bake_item(self.dataset.load(self.records[i]), self.res, self.frames, self.k,
+                          self.reg)
+            _write_npz(self.path(i), d)
+        return d
+
+    def build_cache(self, progress: bool = False) -> int:
+        """Bake every missing or stale cache file; returns how many were baked."""
+        from tqdm import tqdm
+
+        baked = 0
+        for i in tqdm(range(len(self)), desc=f"bake {self.res}²", unit="garment",
+                      disable=not progress, leave=False):
+            if _read_cache(self.path(i), self.digest) is None:
+                self._arrays(i)
+                baked += 1
+        return baked
+
+    def pattern(self, i: int) -> SewingPattern:
+        """The pattern of item i (from the cache, reading only that entry)."""
+        text = None
+        try:
+            with np.load(self.path(i), allow_pickle=False) as z:
+                if (int(z["version"]) == CACHE_VERSION
+                        and z["frames"].tobytes().decode() == self.digest):
+                    text = z["pattern"].tobytes().decode()
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+            pass
+        if text is None:
+            text = self._arrays(i)["pattern"].tobytes().decode()
+        return pattern_from_dict(json.loads(text), name=self.records[i].id)
+
+    def set_encoder(self, encoder) -> None:
+        """Compute γ (len, dim) float32 of every item with a fitted PCAEncoder."""
+        g = [encoder.encode(self.pattern(i)) for i in range(len(self))]
+        self.gamma = np.array(g, dtype=np.float32).reshape(len(self), encoder.dim)
+
+    def normalisation(self) -> tuple[np.ndarray, float]:
+        """Per-slot mean maps (n_slots, 3, R, R) float32 cm and the RMS spread σ (cm) of
+        the masked positions about them; one streaming pass.
+
+        A texel's mean is over the garments whose mask covers it; texels no garment
+        covers take the nearest covered texel's mean, slots without training data 0.
+        """
+        from scipy import ndimage
+
+        n, r = len(self.reg.slot_names), self.res
+        s1 = np.zeros((n, r, r, 3))
+        s2 = np.zeros((n, r, r))
+        cnt = np.zeros((n, r, r))
+        for i in range(len(self)):
+            d = self._arrays(i)
+            for j, slot in enumerate(d["slots"]):
+                m = d["mask"][j]
+                p = d["position"][j].astype(np.float64) * m[..., None]
+                s1[slot] += p
+                s2[slot] += (p * p).sum(-1)
+                cnt[slot] += m
+        mean = s1 / np.maximum(cnt, 1)[..., None]
+        # Σ‖p − μ‖² = Σ‖p‖² − n‖μ‖² per texel.
+        sq = float(np.maximum(s2 - cnt * (mean * mean).sum(-1), 0).sum())
+        spread = float(np.sqrt(sq / max(3 * cnt.sum(), 1)))
+        for k in range(n):
+            seen = cnt[k] > 0
+            if seen.any() and not seen.all():
+                _, (ri, ci) = ndimage.distance_transform_edt(~seen, return_indices=True)
+                mean[k] = mean[k][ri, ci]
+        return (np.ascontiguousarray(mean.transpose(0, 3, 1, 2)).astype(np.float32),
+                spread if spread > 0 else 1.0)
+
+    def __getitem__(self, i: int) -> dict:
+        if self.gamma is None:
+            raise RuntimeError("call set_encoder(encoder) before reading items")
+        d = self._arrays(i)
+        texel = np.array([self.frames[self.reg.slot_names[s]].cm_per_texel(self.res)
+                          for s in d["slots"]], dtype=np.float32)
+        return {"gamma": self.gamma[i], "slots": d["slots"], "mask": d["mask"],
+                "position": d["position"], "normal": d["normal"], "texel_cm": texel,
+                "stitch_slots": d["stitch_slots"], "stitch_uv": d["stitch_uv"], "index": i}
+
+
+def collate_garments(items: list[dict]) -> dict[str, torch.Tensor]:
+    """A batch of garments as flat panel tensors for D and the losses.
+
+    gamma (B, dim); garment, slot (P,) int64; target, normal (P, 3, R, R) float32;
+    mask (P, R, R) bool; texel_cm (P,) cm; stitch_a, stitch_b (S,) int64 into the panels;
+    uv_a, uv_b (S, k, 2) float32 grid_sample coords; index (B,) dataset indices.
+    """
+    garment, slot, sa, sb, uva, uvb = [], [], [], [], [], []
+    offset = 0
+    for b, it in enumerate(items):
+        n = len(it["slots"])
+        garment.append(np.full(n, b))
+        slot.append(it["slots"])
+        where = {int(s): offset + j for j, s in enumerate(it["slots"])}
+        if len(it["stitch_slots"]):
+            sa.append([where[int(s)] for s in it["stitch_slots"][:, 0]])
+            sb.append([where[int(s)] for s in it["stitch_slots"][:, 1]])
+            uva.append(it["stitch_uv"][:, 0])
+            uvb.append(it["stitch_uv"][:, 1])
+        offset += n
+    k = items[0]["stitch_uv"].shape[2] if items else STITCH_SAMPLES
+
+    def cat(xs, shape, dtype):
+        return (torch.from_numpy(np.concatenate(xs)).to(dtype) if xs
+                else torch.zeros(shape, dtype=dtype))
+
+    return {
+        "gamma": torch.from_numpy(np.stack([it["gamma"] for it in items])).float(),
+        "garment": torch.from_numpy(np.concatenate(garment)).long(),
+        "slot": torch.from_numpy(np.concatenate(slot)).long(),
+        "target": torch.from_numpy(np.concatenate([it["position"] for it in items])
+                                   ).permute(0, 3, 1, 2).contiguous(),
+        "normal": torch.from_numpy(np.concatenate([it["normal"] for it in items])
+                                   ).permute(0, 3, 1, 2).contiguous(),
+        "mask": torch.from_numpy(np.concatenate([it["mask"] for it in items])).bool(),
+        "texel_cm": torch.from_numpy(np.concatenate([it["texel_cm"] for it in items])),
+        "stitch_a": cat([np.asarray(x) for x in sa], (0,), torch.long),
+        "stitch_b": cat([np.asarray(x) for x in sb], (0,), torch.long),
+        "uv_a": cat(uva, (0, k, 2), torch.float32),
+        "uv_b": cat(uvb, (0, k, 2), torch.float32),
+        "index": torch.tensor([it["index"] for it in items], dtype=torch.long),
+    }

@@ -1,0 +1,169 @@
+"""Decoder D: embedding γ + slot → one UV-position map (3, R, R) cm per present panel.
+
+One network is shared by every slot: the input is γ (the whole garment, so a sleeve
+knows the bodice it is sewn to) concatenated with a learned slot embedding. An MLP
+trunk turns it into a conditioning vector z; a linear stem makes a `base × base`
+feature map; upsampling blocks (nearest ×2, two 3×3 convolutions, GroupNorm, FiLM from
+z, SiLU; two coordinate channels so the convolutions know where in the frame they are)
+grow it to R × R; a 1×1 convolution gives 3 channels. All panels of all garments of a
+batch run as one batch.
+
+The network predicts normalised positions (Y − μ_slot) / σ: μ_slot (3, R, R) cm is the
+slot's mean map (per texel, the mean draped position over the training garments whose
+mask covers it; uncovered texels take the nearest covered value), σ cm one global
+spread. The head starts near zero, so an untrained D already outputs the mean map and
+training learns the residual: that is most of the geometry for free, and a tiny run
+converges in steps, not epochs. `forward` returns cm; `set_normalisation` stores μ and σ
+as buffers, so they travel in the state dict with the weights.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import torch
+from torch import nn
+
+RESOLUTIONS = (32, 64, 128, 256)
+HEAD_STD = 1e-2
+
+
+@dataclass
+class DecoderConfig:
+    """Architecture of D. `channels[k]` is the width at resolution base·2^k (extended with
+    its last value when R needs more levels); `res` is the output resolution R."""
+
+    gamma_dim: int = 130
+    n_slots: int = 33
+    res: int = 64
+    slot_dim: int = 32
+    hidden: int = 256
+    base: int = 8
+    channels: tuple[int, ...] = field(default_factory=lambda: (128, 64, 32, 16))
+
+    def __post_init__(self) -> None:
+        self.channels = tuple(int(c) for c in self.channels)
+        if self.res not in RESOLUTIONS:
+            raise ValueError(f"res must be one of {RESOLUTIONS}, got {self.res}")
+        if self.base < 1 or self.res % self.base or (self.res // self.base) & (
+                self.res // self.base - 1):
+            raise ValueError(f"res {self.res} must be base {self.base} times a power of two")
+
+    @property
+    def levels(self) -> int:
+        """Feature-map resolutions from base to res (inclusive)."""
+        return (self.res // self.base).bit_length()
+
+    def widths(self) -> list[int]:
+        """Channel width at each level."""
+        c = list(self.channels) + [self.channels[-1]] * self.levels
+        return c[: self.levels]
+
+    def to_dict(self) -> dict:
+        """JSON-friendly dict (for checkpoints)."""
+        d = asdict(self)
+        d["channels"] = list(self.channels)
+        return d
+
+
+def _coords(n: int, device: torch.device, dtype: torch.dtype) -> torch.Tensor:
+    """(1, 2, n, n) texel-centre coordinates in [−1, 1] (x right, y down)."""
+    t = (torch.arange(n, device=device, dtype=dtype) + 0.5) / n * 2 - 1
+    yy, xx = torch.meshgrid(t, t, indexing="ij")
+    return torch.stack([xx, yy])[None]
+
+
+def _groups(c: int) -> int:
+    return max(g for g in (1, 2, 4, 8) if c % g == 0)
+
+
+class _UpBlock(nn.Module):
+    """Nearest ×2 → [conv3×3 → GroupNorm → FiLM(z) → SiLU] ×2; coords join the first conv.
+
+    GroupNorm keeps the activations at unit scale through the stack (without it they
+    shrink ~2× per layer and training crawls), but it also wipes out per-panel offsets
+    and scales — which is how γ reaches the maps when it enters only at the bottom. So
+    each norm is followed by a FiLM scale and shift from the conditioning vector z
+    (γ + slot), initialised to the identity. Both act per panel: a panel's map never
+    depends on the other panels of its batch.
+    """
+
+    def __init__(self, c_in: int, c_out: int, z_dim: int):
+        super().__init__()
+        self.conv1 = nn.Conv2d(c_in + 2, c_out, 3, padding=1)
+        self.norm1 = nn.GroupNorm(_groups(c_out), c_out, affine=False)
+        self.conv2 = nn.Conv2d(c_out, c_out, 3, padding=1)
+        self.norm2 = nn.GroupNorm(_groups(c_out), c_out, affine=False)
+        self.film = nn.Linear(z_dim, 4 * c_out)
+        nn.init.normal_(self.film.weight, std=0.1 / z_dim ** 0.5)
+        nn.init.zeros_(self.film.bias)
+        self.act = nn.SiLU()
+
+    def forward(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        x = nn.functional.interpolate(x, scale_factor=2, mode="nearest")
+        c = _coords(x.shape[-1], x.device, x.dtype).expand(x.shape[0], -1, -1, -1)
+        g1, b1, g2, b2 = self.film(z)[:, :, None, None].chunk(4, dim=1)
+        x = self.act(self.norm1(self.conv1(torch.cat([x, c], 1))) * (1 + g1) + b1)
+        return self.act(self.norm2(self.conv2(x)) * (1 + g2) + b2)
+
+
+class Decoder(nn.Module):
+    """D(γ, slot) → UV-position map (3, R, R) cm."""
+
+    def __init__(self, config: DecoderConfig | None = None):
+        super().__init__()
+        self.config = cfg = config or DecoderConfig()
+        w = cfg.widths()
+        self.slot_embedding = nn.Embedding(cfg.n_slots, cfg.slot_dim)
+        self.trunk = nn.Sequential(
+            nn.Linear(cfg.gamma_dim + cfg.slot_dim, cfg.hidden), nn.SiLU(),
+            nn.Linear(cfg.hidden, cfg.hidden), nn.SiLU())
+        self.stem = nn.Linear(cfg.hidden, w[0] * cfg.base * cfg.base)
+        for layer in [*self.trunk, self.stem]:
+            if isinstance(layer, nn.Linear):  # keep the signal's scale through SiLU layers
+                nn.init.kaiming_normal_(layer.weight, nonlinearity="relu")
+                nn.init.zeros_(layer.bias)
+        self.blocks = nn.ModuleList(_UpBlock(a, b, cfg.hidden)
+                                    for a, b in zip(w[:-1], w[1:], strict=True))
+        self.head = nn.Conv2d(w[-1], 3, 1)
+        # Near zero, not zero: the untrained D outputs the mean map, but gradients still
+        # reach every layer from the first step (an all-zero head stalls them for ~40).
+        nn.init.normal_(self.head.weight, std=HEAD_STD / w[-1] ** 0.5)
+        nn.init.zeros_(self.head.bias)
+        # A per-panel affine map of the frame coordinates, straight from z: where the panel
+        # sits and how it is stretched is the coarsest thing γ decides, and this path
+        # learns it in a few steps (through the convolutions it takes dozens).
+        self.affine = nn.Linear(cfg.hidden, 9)
+        nn.init.zeros_(self.affine.weight)
+        nn.init.zeros_(self.affine.bias)
+        self.register_buffer("slot_mean", torch.zeros(cfg.n_slots, 3, cfg.res, cfg.res))
+        self.register_buffer("pos_scale", torch.ones(()))
+
+    def set_normalisation(self, slot_mean: torch.Tensor, scale: float) -> None:
+        """Store μ_slot — mean maps (n_slots, 3, R, R) cm, or one mean position per slot
+        (n_slots, 3) cm, broadcast — and σ cm of the training maps."""
+        m = torch.as_tensor(slot_mean, dtype=torch.float32)
+        if m.dim() == 2:
+            m = m[:, :, None, None]
+        self.slot_mean.copy_(m.expand_as(self.slot_mean))
+        self.pos_scale.fill_(float(scale))
+
+    def forward_normalised(self, gamma: torch.Tensor, garment: torch.Tensor,
+                           slot: torch.Tensor) -> torch.Tensor:
+        """(P, 3, R, R) normalised maps; γ (B, gamma_dim), garment (P,) into B, slot (P,)."""
+        cfg = self.config
+        z = self.trunk(torch.cat([gamma[garment], self.slot_embedding(slot)], 1))
+        x = self.stem(z).view(len(slot), -1, cfg.base, cfg.base)
+        for block in self.blocks:
+            x = block(x, z)
+        a = self.affine(z).view(-1, 3, 3)  # (P, xyz, [u, v, 1])
+        c = _coords(cfg.res, x.device, x.dtype)[0]  # (2, R, R)
+        coarse = torch.einsum("pkc,cij->pkij", a[:, :, :2], c) + a[:, :, 2, None, None]
+        return self.head(x) + coarse
+
+    def forward(self, gamma: torch.Tensor, garment: torch.Tensor, slot: torch.Tensor
+                ) -> torch.Tensor:
+        """(P, 3, R, R) float32 cm: one map per panel; panel p is slot `slot[p]` of garment
+        `garment[p]`, whose embedding is γ[garment[p]] (γ: (B, gamma_dim))."""
+        out = self.forward_normalised(gamma, garment, slot)
+        return out * self.pos_scale + self.slot_mean[slot]

@@ -1,0 +1,293 @@
+"""Training D: data → encoder fit → epochs with checkpoints, CSV log and loss curves.
+
+A run folder RUN holds everything a later session needs:
+`encoder.npz` (PCA fitted on the train split at the start), `uv_frames.json` (the
+frames the maps live in), `checkpoint.pt` (written atomically after every epoch; a
+killed run resumes from it), `model.pt` (the latest weights for inference),
+`log.csv` (per epoch, every loss term on train and test) and `loss_curve.png`.
+
+Determinism: the seed fixes the initial weights, and epoch e shuffles with its own
+generator seeded (seed, e), so a resumed run sees the same batches as an unbroken one.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..encoding import PCAEncoder
+from ..errors import ModelFileError
+from ..panels import load_registry
+from ..pattern.io import atomic_write_text
+from ..uv.frames import SlotFrame, load_frames, save_frames
+from .checkpoint import (
+    CHECKPOINT_FORMAT,
+    VERSION,
+    build_decoder,
+    check_slots,
+    decoder_config_from,
+    read_model_file,
+    save_atomic,
+    save_decoder,
+)
+from .data import MapDataset, collate_garments, frames_from_patterns
+from .decoder import Decoder, DecoderConfig
+from .losses import LossWeights, nsm_losses
+
+TERMS = ("total", "rec", "inn", "int", "nor")
+# Settings that must not change when a run resumes (they change what is learnt).
+_FIXED = ("res", "seed", "m", "h", "whiten", "stitch_samples", "hidden", "slot_dim", "base",
+          "channels")
+
+
+@dataclass
+class TrainConfig:
+    """One training run. Lengths in cm; `epochs` is the total, counting resumed ones."""
+
+    data: str
+    out: str
+    res: int = 64
+    epochs: int = 40
+    batch: int = 8
+    lr: float = 1e-3
+    seed: int = 0
+    weights: LossWeights = field(default_factory=LossWeights)
+    m: int = 16
+    h: int = 12
+    whiten: bool = True
+    stitch_samples: int = 16
+    hidden: int = 256
+    slot_dim: int = 32
+    base: int = 8
+    channels: tuple[int, ...] = (128, 64, 32, 16)
+    frames: str | None = None
+    threads: int | None = None
+    resume: bool = True
+    max_steps: int | None = None  # per epoch, for smoke runs
+    grad_clip: float = 10.0
+
+    def to_dict(self) -> dict:
+        """JSON-friendly dict (stored in the checkpoint)."""
+        d = asdict(self)
+        d["channels"] = list(self.channels)
+        return d
+
+
+def _resolve_frames(cfg: TrainConfig, run: Path, patterns) -> dict[str, SlotFrame]:
+    """The run's frames: RUN/uv_frames.json on resume, else --frames, the shipped ones, or
+    frames fitted to the dataset's patterns when none are shipped yet."""
+    mine = run / "uv_frames.json"
+    if mine.is_file():
+        return load_frames(str(mine))
+    if cfg.frames:
+        frames = load_frames(cfg.frames)
+    else:
+        try:
+            frames = load_frames()
+        except ModelFileError:
+            frames = frames_from_patterns(patterns())
+    save_frames(frames, mine)
+    return frames
+
+
+def _epoch_generator(seed: int, epoch: int) -> torch.Generator:
+    return torch.Generator().manual_seed(int(seed) * 1_000_003 + int(epoch))
+
+
+def _run_epoch(model: Decoder, ds: MapDataset, cfg: TrainConfig, epoch: int,
+               opt: torch.optim.Optimizer | None, bar=None) -> dict[str, float]:
+    """Mean loss terms over one pass (garment-weighted); trains when `opt` is given."""
+    n = len(ds)
+    if n == 0:
+        return {k: math.nan for k in TERMS}
+    order = (torch.randperm(n, generator=_epoch_generator(cfg.seed, epoch)).tolist()
+             if opt is not None else list(range(n)))
+    sums = dict.fromkeys(TERMS, 0.0)
+    seen = 0
+    model.train(opt is not None)
+    for step, start in enumerate(range(0, n, cfg.batch)):
+        if cfg.max_steps is not None and step >= cfg.max_steps:
+            break
+        idx = order[start:start + cfg.batch]
+        batch = collate_garments([ds[i] for i in idx])
+        with torch.set_grad_enabled(opt is not None):
+            pred = model(batch["gamma"], batch["garment"], batch["slot"])
+            terms = nsm_losses(pred, batch, cfg.weights)
+            if opt is not None:
+                opt.zero_grad(set_to_none=True)
+                terms["total"].backward()
+                if cfg.grad_clip:
+                    torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+                opt.step()
+        for k in TERMS:
+            sums[k] += float(terms[k].detach()) * len(idx)
+        seen += len(idx)
+        if bar is not None:
+            bar.update(len(idx))
+            bar.set_postfix(loss=f"{float(terms['total'].detach()):.3f}",
+                            rec=f"{float(terms['rec'].detach()):.2f}cm")
+    return {k: v / max(seen, 1) for k, v in sums.items()}
+
+
+def write_log(history: list[dict], path: Path) -> None:
+    """The whole history as CSV (rewritten atomically, so a resume never duplicates rows)."""
+    cols = ["epoch", "seconds", "lr"] + [f"{s}_{t}" for s in ("train", "test") for t in TERMS]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
+    w.writeheader()
+    for row in history:
+        w.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v)
+                    for k, v in row.items()})
+    atomic_write_text(path, buf.getvalue())
+
+
+def plot_history(history: list[dict], path: Path) -> None:
+    """Loss curves (one panel per term, train and test, log scale) as a PNG, atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(12, 2.8), dpi=80)
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.18, top=0.88, wspace=0.3)
+    ep = [r["epoch"] + 1 for r in history]
+    for i, t in enumerate(TERMS):
+        ax = fig.add_subplot(1, len(TERMS), i + 1)
+        for split, style in (("train", "-"), ("test", "--")):
+            y = [r.get(f"{split}_{t}", math.nan) for r in history]
+            if any(np.isfinite(y)):
+                ax.plot(ep, y, style, marker=".", label=split)
+        ax.set_title(t + (" (cm)" if t in ("rec", "inn", "int") else ""))
+        ax.set_xlabel("epoch")
+        if all(v > 0 for r in history for v in [r.get(f"train_{t}", 1.0)] if np.isfinite(v)):
+            ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+    fig.axes[0].legend()  # (no tight_layout: it costs more than the rest of an epoch)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp)
+    os.replace(tmp, path)
+
+
+def _load_checkpoint(path: Path, cfg: TrainConfig) -> dict:
+    """The checkpoint dict; ModelFileError when unreadable or made with other settings."""
+    ck = read_model_file(path, CHECKPOINT_FORMAT)
+    old = ck.get("train_config")
+    if not isinstance(old, dict):
+        raise ModelFileError(path, "no train_config in the checkpoint")
+    new = cfg.to_dict()
+    diff = [f"{k}={old.get(k)!r} (now {new[k]!r})" for k in _FIXED if old.get(k) != new[k]]
+    if diff:
+        raise ModelFileError(path, "the checkpoint was made with other settings: "
+                                   + ", ".join(diff) + "; use another --out or --no-resume")
+    check_slots(path, ck.get("slots"))
+    return ck
+
+
+def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
+    """Run (or resume) a training run; returns {"epochs", "history", "run"}."""
+    from tqdm import tqdm
+
+    from ..data import GarmentDataset
+
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    run = Path(cfg.out)
+    run.mkdir(parents=True, exist_ok=True)
+    reg = load_registry()
+    data = GarmentDataset(cfg.data)
+    train_recs, test_recs = data.records("train"), data.records("test")
+    if not train_recs:
+        raise ValueError(f"{cfg.data}: no accepted training garments")
+
+    ck_path = run / "checkpoint.pt"
+    ck = _load_checkpoint(ck_path, cfg) if cfg.resume and ck_path.is_file() else None
+
+    def train_patterns():
+        return (data.load(r, with_box=False).pattern for r in train_recs + test_recs)
+
+    frames = _resolve_frames(cfg, run, train_patterns)
+    ds_train = MapDataset(data, train_recs, cfg.res, frames, cfg.stitch_samples, reg)
+    ds_test = MapDataset(data, test_recs, cfg.res, frames, cfg.stitch_samples, reg)
+    t0 = time.perf_counter()
+    baked = ds_train.build_cache(progress) + ds_test.build_cache(progress)
+    if baked:
+        log(f"baked {baked} garments at {cfg.res}² in {time.perf_counter() - t0:.0f} s")
+
+    enc_path = run / "encoder.npz"
+    if ck is not None and enc_path.is_file():
+        encoder = PCAEncoder.load(enc_path, reg)
+    else:
+        encoder = PCAEncoder(cfg.m, cfg.h, cfg.whiten, reg).fit(
+            [ds_train.pattern(i) for i in range(len(ds_train))])
+        encoder.save(enc_path)
+    ds_train.set_encoder(encoder)
+    ds_test.set_encoder(encoder)
+
+    torch.manual_seed(cfg.seed)
+    np.random.seed(cfg.seed)
+    dcfg = DecoderConfig(gamma_dim=encoder.dim, n_slots=len(reg.slot_names), res=cfg.res,
+                         slot_dim=cfg.slot_dim, hidden=cfg.hidden, base=cfg.base,
+                         channels=cfg.channels)
+    if ck is not None:
+        model = build_decoder(ck_path, decoder_config_from(ck_path, ck.get("decoder_config")),
+                              ck.get("model"))
+    else:
+        model = Decoder(dcfg)
+        mean, scale = ds_train.normalisation()
+        model.set_normalisation(torch.from_numpy(mean), scale)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    history: list[dict] = []
+    start = 0
+    if ck is not None:
+        try:
+            opt.load_state_dict(ck["optimizer"])
+        except (KeyError, ValueError, RuntimeError) as exc:
+            raise ModelFileError(ck_path, f"optimizer state does not fit ({exc})") from None
+        for g in opt.param_groups:
+            g["lr"] = cfg.lr
+        history = list(ck.get("history", []))
+        start = int(ck["epoch"]) + 1
+        log(f"resuming {run} after epoch {start}")
+
+    for epoch in range(start, cfg.epochs):
+        t_ep = time.perf_counter()
+        steps = len(ds_train) if cfg.max_steps is None else min(
+            len(ds_train), cfg.max_steps * cfg.batch)
+        with tqdm(total=steps, desc=f"epoch {epoch + 1}/{cfg.epochs}", unit="garment",
+                  disable=not progress, leave=False) as bar:
+            tr = _run_epoch(model, ds_train, cfg, epoch, opt, bar)
+        te = _run_epoch(model, ds_test, cfg, epoch, None)
+        row = {"epoch": epoch, "seconds": round(time.perf_counter() - t_ep, 2), "lr": cfg.lr}
+        row.update({f"train_{k}": v for k, v in tr.items()})
+        row.update({f"test_{k}": v for k, v in te.items()})
+        history.append(row)
+        save_atomic({"format": CHECKPOINT_FORMAT, "version": VERSION, "epoch": epoch,
+                     "model": model.state_dict(), "optimizer": opt.state_dict(),
+                     "train_config": cfg.to_dict(), "decoder_config": model.config.to_dict(),
+                     "history": history, "slots": reg.slot_names}, ck_path)
+        save_decoder(model, run / "model.pt", reg.slot_names, epoch)
+        write_log(history, run / "log.csv")
+        plot_history(history, run / "loss_curve.png")
+        log(f"epoch {epoch + 1}/{cfg.epochs}: train {tr['total']:.4f} "
+            f"(rec {tr['rec']:.3f} cm) test {te['total']:.4f} (rec {te['rec']:.3f} cm) "
+            f"{row['seconds']:.0f} s")
+    atomic_write_text(run / "train_config.json", json.dumps(cfg.to_dict(), indent=1) + "\n")
+    return {"epochs": len(history), "history": history, "run": str(run)}
+
+
+def load_run(run: str | os.PathLike) -> tuple[Decoder, PCAEncoder, dict[str, SlotFrame]]:
+    """(D, encoder, frames) of a training run folder, for inference."""
+    from .checkpoint import load_decoder
+
+    run = Path(run)
+    return (load_decoder(run / "model.pt"), PCAEncoder.load(run / "encoder.npz"),
+            load_frames(str(run / "uv_frames.json")))
