@@ -31,6 +31,7 @@ from PySide6.QtWidgets import (
 )
 
 from nsm_core.drape import build_box_mesh
+from nsm_core.drape.transfer import readout_from_box
 from nsm_core.errors import ModelFileError, NSMError, PatternError
 from nsm_core.export import export_mesh, export_svg
 from nsm_core.panels import load_registry
@@ -43,7 +44,7 @@ from .document import VARIANTS_KEY, Document, encodable_part
 from .files import AUTOSAVE_MS, Autosaver, RecentFiles, default_example, example_files, load_any
 from .files import settings as app_settings
 from .pattern_view import PatternView
-from .physics import DrapeJob, readout_from_box
+from .physics import DrapeJob
 from .viewport import Viewport
 from .worker import CoalescingWorker
 

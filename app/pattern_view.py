@@ -33,12 +33,12 @@ from PySide6.QtWidgets import (
 
 from nsm_core.colors import panel_color, stitch_color
 from nsm_core.panels import load_registry
+from nsm_core.pattern.edit import HandleKey, mirror_partner, move_handle, vertex_correspondence
 from nsm_core.pattern.geometry import control_points, edge_length, sample_edge
 from nsm_core.pattern.model import EdgeRef, Panel, SewingPattern
 from nsm_core.pattern.svg import layout_panels
 
 from .document import Document
-from .edits import HandleKey, mirror_partner, move_handle, vertex_correspondence
 
 HANDLE_PX = 8.0
 PICK_PX = 6  # pick tolerance around the cursor, pixels

@@ -1,9 +1,8 @@
-"""Pure pattern edits the 2D editor sends (no Qt): move a vertex or a curve control point,
-optionally mirrored onto the symmetric partner.
+"""Pattern edits the 2D editor sends: move a vertex or a curve control point, optionally
+mirrored onto the symmetric partner.
 
-These are small nsm_core-style functions kept here until the core grows an edit module
-(`nsm_core.pattern.edit` would be their home): they build a *new* pattern and never
-touch the one passed in, so the document can validate the candidate before committing.
+They build a *new* pattern and never touch the one passed in, so the document can
+validate the candidate before committing it.
 """
 
 from __future__ import annotations

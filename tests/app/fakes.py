@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from app.physics import readout_from_box
 from nsm_core.drape import DrapeCancelled, build_box_mesh
+from nsm_core.drape.transfer import readout_from_box
 from nsm_core.errors import UnsupportedPanelError
 from nsm_core.panels import slots_of, supported_panels
 from nsm_core.pattern.geometry import panel_outline

@@ -16,11 +16,11 @@ from PySide6.QtCore import QPoint, QPointF, Qt
 from PySide6.QtGui import QImage
 from scipy.spatial import cKDTree
 
-from app.edits import HandleKey
 from app.files import example_files
 from nsm_core.errors import ModelFileError
 from nsm_core.export import read_glb_extras
 from nsm_core.pattern import load_pattern, save_pattern
+from nsm_core.pattern.edit import HandleKey
 from nsm_core.pattern.model import Edge, Panel
 
 from .conftest import DRESS, TEE, TEE_B, settle, wait_mesh

@@ -9,18 +9,18 @@ import numpy as np
 import pytest
 
 from app.document import encodable_part, structure_key
-from app.edits import (
+from app.worker import CoalescingWorker
+from nsm_core.drape import build_box_mesh
+from nsm_core.drape.transfer import init_from_readout, readout_from_box
+from nsm_core.panels import load_registry, slots_of
+from nsm_core.pattern import load_pattern
+from nsm_core.pattern.edit import (
     HandleKey,
     handle_position,
     mirror_partner,
     move_handle,
     vertex_correspondence,
 )
-from app.physics import init_from_readout, readout_from_box
-from app.worker import CoalescingWorker
-from nsm_core.drape import build_box_mesh
-from nsm_core.panels import load_registry, slots_of
-from nsm_core.pattern import load_pattern
 from nsm_core.pattern.model import Edge, Panel
 
 from .conftest import TEE
