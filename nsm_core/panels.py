@@ -47,6 +47,7 @@ class Registry:
 
     groups: dict[str, tuple[str, ...]]
     group_titles: dict[str, str]
+    group_regions: dict[str, str]
     slots: dict[str, SlotInfo]
     types: dict[str, dict[str, dict]]
     aliases: dict[str, str]
@@ -80,13 +81,14 @@ def load_registry(path: str | None = None) -> Registry:
         data = json.loads(p.read_text(encoding="utf-8"))
         groups = {g: tuple(d["slots"]) for g, d in data["groups"].items()}
         titles = {g: d.get("title", g) for g, d in data["groups"].items()}
+        regions = {g: d.get("region", g) for g, d in data["groups"].items()}
         slots = {s: SlotInfo(s, d["group"], int(d["edges"]), d.get("mirror"))
                  for s, d in data["slots"].items()}
         types = data["types"]
         aliases = data.get("aliases", {})
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ModelFileError(p, f"cannot read the panel-slot registry ({exc})") from None
-    return Registry(groups, titles, slots, types, aliases)
+    return Registry(groups, titles, regions, slots, types, aliases)
 
 
 def _runs_for(entry: dict, panel_edges: list, n_slot_edges: int) -> tuple | None:

@@ -1,0 +1,264 @@
+"""`GarmentModel`: pattern → γ → UV-position maps → mesh in one call, with stage timings.
+
+This is the API the app and the command line use: encode a pattern with the PCA
+encoder, decode γ with D into one map per present slot, read the maps out into one
+stitched mesh. Interpolation mixes embeddings; `swap_group` replaces a basic panel group
+(sleeves on/off, hood on/off, 2/4/8-panel skirt, skirt ↔ pants) and returns a valid,
+stitched pattern.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .encoding import PCAEncoder
+from .errors import ModelFileError, PatternError
+from .model.decoder import Decoder
+from .panels import Registry, load_registry, slots_of
+from .pattern.geometry import panel_outline
+from .pattern.model import SewingPattern
+from .pattern.validate import validate
+from .readout import ReadoutMesh, readout
+from .uv.frames import SlotFrame, load_frames
+from .uv.garment import pattern_masks
+
+MODEL_DIR = Path(__file__).resolve().parents[1] / "assets" / "model"
+MASK_SOURCES = ("pattern", "pca")
+
+
+@dataclass
+class MeshResult:
+    """One `mesh()` answer: the read-out garment, per-stage milliseconds, the pattern whose
+    outlines and stitches were used, γ, and where the masks came from ('pattern'/'pca')."""
+
+    readout: ReadoutMesh
+    timings: dict[str, float]
+    pattern: SewingPattern
+    gamma: np.ndarray
+    mask_source: str
+    maps: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+@lru_cache(maxsize=64)
+def _default_template(garment_type: str) -> SewingPattern:
+    from . import templates
+
+    return templates.default_pattern(garment_type)
+
+
+def template_for_groups(groups: list[str], reg: Registry | None = None) -> str:
+    """The template type whose basic panel groups are exactly `groups`."""
+    from . import templates
+
+    reg = reg or load_registry()
+    want = set(groups)
+    for t in templates.TEMPLATE_TYPES:
+        if set(reg.type_groups(t)) == want:
+            return t
+    raise PatternError("no garment type combines the groups " + ", ".join(sorted(want)))
+
+
+class GarmentModel:
+    """The Neural Sewing Machine at inference: PCA encoder + decoder D + readout."""
+
+    def __init__(self, decoder: Decoder, encoder: PCAEncoder, frames: dict[str, SlotFrame],
+                 threads: int | None = None):
+        self.decoder = decoder.eval()
+        self.encoder = encoder
+        self.frames = frames
+        self.registry = encoder.registry
+        self.res = decoder.config.res
+        self._slot_index = {s: i for i, s in enumerate(self.registry.slot_names)}
+        if threads is not None:
+            torch.set_num_threads(threads)
+
+    @classmethod
+    def from_run(cls, folder: str | Path, threads: int | None = None) -> GarmentModel:
+        """Load `model.pt`, `encoder.npz` and `uv_frames.json` of a run (or assets) folder."""
+        from .model.checkpoint import load_decoder
+
+        folder = Path(folder)
+        if not (folder / "model.pt").exists():
+            raise ModelFileError(folder / "model.pt", "no trained model here (train one with "
+                                 "`nsm train`, or copy a run's files to assets/model/)")
+        return cls(load_decoder(folder / "model.pt"), PCAEncoder.load(folder / "encoder.npz"),
+                   load_frames(str(folder / "uv_frames.json")), threads)
+
+    @classmethod
+    def from_assets(cls, threads: int | None = None) -> GarmentModel:
+        """The shipped model in `assets/model/` (raises ModelFileError when it is missing)."""
+        return cls.from_run(MODEL_DIR, threads)
+
+    # ---- the three stages ----------------------------------------------------------------
+
+    def encode(self, pattern: SewingPattern) -> np.ndarray:
+        """γ (130,) float32 of a pattern; raises UnsupportedPanelError for unknown panels."""
+        return self.encoder.encode(pattern).astype(np.float32)
+
+    def _present_slots(self, gamma: np.ndarray) -> list[str]:
+        return [s for g in self.encoder.present_groups(gamma) for s in self.registry.groups[g]]
+
+    @torch.inference_mode()
+    def decode_maps(self, gamma: np.ndarray, slots: list[str] | None = None
+                    ) -> dict[str, np.ndarray]:
+        """(R, R, 3) float32 cm UV-position map per slot (default: every present slot)."""
+        slots = self._present_slots(gamma) if slots is None else slots
+        if not slots:
+            return {}
+        g = torch.as_tensor(np.asarray(gamma, dtype=np.float32))[None]
+        idx = torch.tensor([self._slot_index[s] for s in slots])
+        out = self.decoder(g, torch.zeros(len(slots), dtype=torch.long), idx)
+        arr = out.permute(0, 2, 3, 1).numpy()
+        return {s: arr[i] for i, s in enumerate(slots)}
+
+    def decode(self, gamma: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """(maps, masks): position maps (R, R, 3) cm and PCA⁻¹ masks (R, R) bool per slot."""
+        return self.decode_maps(gamma), self.encoder.masks(gamma, self.res, self.frames)
+
+    def mesh(self, source: SewingPattern | np.ndarray, template: SewingPattern | None = None,
+             masks: str | None = None) -> MeshResult:
+        """Mesh of a pattern (masks from its real outlines by default) or of γ (PCA⁻¹
+        outlines on `template`'s structure, default the type with γ's groups)."""
+        t0 = time.perf_counter()
+        if isinstance(source, SewingPattern):
+            pattern = source
+            gamma = self.encode(pattern)
+            masks = masks or "pattern"
+        else:
+            gamma = np.asarray(source, dtype=np.float32)
+            masks = masks or "pca"
+            pattern = None
+        t1 = time.perf_counter()
+        maps = self.decode_maps(gamma)
+        t2 = time.perf_counter()
+        if pattern is None or masks == "pca":
+            if pattern is None:
+                pattern = self.pattern_from_gamma(gamma, template)
+            mask_maps = self.encoder.masks(gamma, self.res, self.frames)
+        elif masks == "pattern":
+            mask_maps = pattern_masks(pattern, self.res, self.frames)
+        else:
+            raise ValueError(f"masks must be one of {MASK_SOURCES}")
+        t3 = time.perf_counter()
+        ro = readout(pattern, maps, mask_maps, self.frames)
+        t4 = time.perf_counter()
+        ms = {"encode_ms": (t1 - t0) * 1e3, "decode_ms": (t2 - t1) * 1e3,
+              "masks_ms": (t3 - t2) * 1e3, "readout_ms": (t4 - t3) * 1e3,
+              "total_ms": (t4 - t0) * 1e3}
+        return MeshResult(ro, ms, pattern, gamma, masks, maps)
+
+    # ---- pattern-space helpers -------------------------------------------------------------
+
+    def pattern_from_gamma(self, gamma: np.ndarray, template: SewingPattern | None = None
+                           ) -> SewingPattern:
+        """A valid pattern with γ's PCA⁻¹ outlines on `template`'s structure (default: the
+        template type of γ's groups)."""
+        if template is None:
+            template = _default_template(template_for_groups(
+                self.encoder.present_groups(gamma), self.registry))
+        return self.encoder.to_pattern(np.asarray(gamma, dtype=np.float64), template)
+
+    def ghost_outlines(self, pattern: SewingPattern) -> dict[str, np.ndarray]:
+        """The pattern as the model sees it: each panel's PCA reconstruction, (K, 2)
+        panel-local cm, so the editor can show when an edit leaves the known space."""
+        rec = self.encoder.to_pattern(self.encoder.encode(pattern), pattern)
+        return {name: panel_outline(p, 12) for name, p in rec.panels.items()}
+
+    @staticmethod
+    def interpolate(gamma_a: np.ndarray, gamma_b: np.ndarray, alpha: float) -> np.ndarray:
+        """γ = α·γ_A + (1 − α)·γ_B, as the paper mixes garments."""
+        a = float(alpha)
+        return (a * np.asarray(gamma_a, np.float32)
+                + (1 - a) * np.asarray(gamma_b, np.float32)).astype(np.float32)
+
+    def swap_group(self, pattern: SewingPattern, group: str, variant: str | None
+                   ) -> SewingPattern:
+        """Replace one basic panel group: `variant` is a template type whose group of the
+        same region (torso, sleeves, hood, lower, waistband) takes `group`'s place — or
+        adds it when absent; None removes the group. Panels whose structure survives keep
+        their exact geometry; the rest come from PCA⁻¹ of the new embedding."""
+        return swap_group(self.encoder, pattern, group, variant)
+
+
+def swap_group(encoder: PCAEncoder, pattern: SewingPattern, group: str, variant: str | None
+               ) -> SewingPattern:
+    """See `GarmentModel.swap_group`."""
+    reg = encoder.registry
+    if group not in reg.groups:
+        raise PatternError(f"unknown panel group '{group}'")
+    current = [a.group for a in slots_of(pattern, reg).values()]
+    groups = [g for g in reg.group_names if g in set(current)]
+    region = reg.group_regions[group]
+    new = [g for g in groups if g != group]
+    donor_gamma = None
+    if variant is not None:
+        vgroups = [g for g in reg.type_groups(variant) if reg.group_regions[g] == region]
+        if not vgroups:
+            raise PatternError(f"'{variant}' has no {region} panels to put in place of "
+                               f"'{group}'")
+        new = [g for g in new if reg.group_regions[g] != region] + vgroups
+        donor_gamma = encoder.encode(_default_template(variant))
+    target_type = template_for_groups(new, reg)
+    template = _default_template(target_type)
+    gamma = encoder.encode(pattern)
+    target_gamma = encoder.encode(template)
+    out_gamma = np.zeros_like(gamma)
+    pres = encoder.presence_slice()
+    for g in new:
+        sl = encoder.group_slice(g)
+        if g in groups:
+            out_gamma[sl] = gamma[sl]
+        elif donor_gamma is not None and donor_gamma[pres][reg.group_names.index(g)] > 0.5:
+            out_gamma[sl] = donor_gamma[sl]
+        else:
+            out_gamma[sl] = target_gamma[sl]
+        out_gamma[pres.start + reg.group_names.index(g)] = 1.0
+    result = encoder.to_pattern(out_gamma, template)
+    # Keep the user's exact panels where the slot and its vertex layout did not change.
+    src = {a.slot: name for name, a in slots_of(pattern, reg).items()}
+    for name, a in slots_of(result, reg).items():
+        old = src.get(a.slot)
+        if old is None or reg.slots[a.slot].group not in groups:
+            continue
+        po, pn = pattern.panels[old], result.panels[name]
+        if len(po.vertices) == len(pn.vertices) and \
+                [(e.start, e.end) for e in po.edges] == [(e.start, e.end) for e in pn.edges]:
+            pn.vertices = po.vertices.copy()
+            pn.edges = [e.copy() for e in po.edges]
+    result.garment_type = target_type
+    result.name = f"{pattern.name}_{target_type}" if pattern.name else target_type
+    try:
+        validate(result)
+    except PatternError:
+        # The kept panels and the new ones disagree (e.g. a hand-edited armhole that the
+        # new sleeves cannot follow): fall back to the all-PCA pattern, which is coherent.
+        result = encoder.to_pattern(out_gamma, template)
+        result.garment_type = target_type
+        validate(result)
+    return result
+
+
+def mask_agreement(pattern: SewingPattern, encoder: PCAEncoder, res: int,
+                   frames: dict[str, SlotFrame]) -> dict[str, float]:
+    """Per slot, IoU of the PCA⁻¹ mask with the mask of the pattern's real outline (1 = same)."""
+    real = pattern_masks(pattern, res, frames)
+    pca = encoder.masks(encoder.encode(pattern), res, frames)
+    out = {}
+    for s, m in real.items():
+        p = pca.get(s)
+        if p is None:
+            continue
+        inter = np.logical_and(m, p).sum()
+        union = np.logical_or(m, p).sum()
+        out[s] = float(inter / union) if union else 1.0
+    return out
+
+
+__all__ = ["GarmentModel", "MeshResult", "MODEL_DIR", "swap_group", "template_for_groups",
+           "mask_agreement"]

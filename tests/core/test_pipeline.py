@@ -1,0 +1,114 @@
+"""GarmentModel API: mesh from a pattern or γ, interpolation, panel-group swaps, model files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from nsm_core import pipeline, templates
+from nsm_core.encoding import PCAEncoder
+from nsm_core.errors import ModelFileError, PatternError, UnsupportedPanelError
+from nsm_core.model.decoder import Decoder, DecoderConfig
+from nsm_core.panels import groups_of
+from nsm_core.pattern import validate
+from nsm_core.pipeline import GarmentModel
+from nsm_core.uv import load_frames
+
+from .patterns import two_squares
+
+
+@pytest.fixture(scope="module")
+def model() -> GarmentModel:
+    """An encoder fitted on template samples and an untrained decoder (outputs its mean)."""
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    pats = [templates.sample(t, rng) for t in templates.TEMPLATE_TYPES for _ in range(6)]
+    return GarmentModel(Decoder(DecoderConfig(res=32)), PCAEncoder().fit(pats), load_frames())
+
+
+def test_mesh_of_a_pattern_has_every_panel_and_stage_timings(model):
+    p = templates.default_pattern("tee")
+    r = model.mesh(p)
+    assert r.mask_source == "pattern" and r.pattern is p
+    ro = r.readout
+    assert np.all(np.isfinite(ro.mesh.vertices)) and len(ro.mesh.faces) > 100
+    assert set(np.unique(ro.panel_id)) == set(range(len(p.panels)))
+    assert ro.uv.shape == (len(ro.mesh.vertices), 2) and len(ro.seam_pairs) > 0
+    assert set(r.timings) == {"encode_ms", "decode_ms", "masks_ms", "readout_ms", "total_ms"}
+    assert set(r.maps) == {"shirt_front", "shirt_back", "sleeve_lf", "sleeve_lb", "sleeve_rf",
+                           "sleeve_rb"}
+
+
+def test_mesh_of_gamma_uses_pca_outlines(model):
+    p = templates.default_pattern("skirt_4_panels")
+    r = model.mesh(model.encode(p))
+    assert r.mask_source == "pca" and r.pattern.garment_type == "skirt_4_panels"
+    validate(r.pattern)
+    maps, masks = model.decode(r.gamma)
+    assert set(maps) == set(masks) and all(m.shape == (32, 32) for m in masks.values())
+
+
+def test_unsupported_pattern_is_refused_with_the_panel_names(model):
+    with pytest.raises(UnsupportedPanelError) as info:
+        model.mesh(two_squares())
+    assert info.value.panels == ["a", "b"]
+
+
+def test_interpolation_mixes_embeddings(model):
+    a = model.encode(templates.default_pattern("tee"))
+    b = model.encode(templates.sample("tee", np.random.default_rng(5)))
+    np.testing.assert_allclose(model.interpolate(a, b, 1.0), a)
+    np.testing.assert_allclose(model.interpolate(a, b, 0.0), b)
+    np.testing.assert_allclose(model.interpolate(a, b, 0.25), 0.25 * a + 0.75 * b, rtol=1e-6)
+
+
+@pytest.mark.parametrize("start,group,variant,expect", [
+    ("tee", "sleeves", None, "tee_sleeveless"),
+    ("tee_sleeveless", "sleeves", "tee", "tee"),
+    ("tee", "hood", "tee_hood", "tee_hood"),
+    ("tee_hood", "hood", None, "tee"),
+    ("tee", "shirt", "jacket", "jacket"),
+    ("skirt_2_panels", "skirt_2", "skirt_8_panels", "skirt_8_panels"),
+    ("skirt_2_panels", "skirt_2", "pants_straight_sides", "pants_straight_sides"),
+    ("skirt_2_panels", "waistband", "skirt_waistband", "skirt_waistband"),
+    ("wb_pants_straight", "waistband", None, "pants_straight_sides"),
+    ("dress", "skirt_2", "jumpsuit", "jumpsuit"),
+])
+def test_swap_group_gives_a_valid_pattern_of_the_expected_type(model, start, group, variant,
+                                                               expect):
+    p = templates.default_pattern(start)
+    q = model.swap_group(p, group, variant)
+    validate(q)
+    assert q.garment_type == expect
+    assert groups_of(q) == groups_of(templates.default_pattern(expect))
+    model.mesh(q)  # and the model can mesh it
+
+
+def test_swap_keeps_the_untouched_panels_exactly(model):
+    p = templates.sample("tee", np.random.default_rng(3))
+    q = model.swap_group(p, "sleeves", None)
+    np.testing.assert_allclose(q.panels["front"].vertices, p.panels["front"].vertices)
+
+
+def test_swap_to_an_impossible_combination_is_a_pattern_error(model):
+    with pytest.raises(PatternError):
+        model.swap_group(templates.default_pattern("skirt_2_panels"), "hood", "tee_hood")
+
+
+def test_ghost_outlines_are_close_to_the_pattern(model):
+    p = templates.default_pattern("pants_straight_sides")
+    ghost = model.ghost_outlines(p)
+    assert set(ghost) == set(p.panels)
+    from nsm_core.pattern import panel_outline
+
+    for name, g in ghost.items():
+        real = panel_outline(p.panels[name], 12)
+        assert np.abs(g - real).max() < 5.0  # cm; the PCA sees the known space closely
+
+
+def test_missing_assets_raise_model_file_error(tmp_path, monkeypatch):
+    monkeypatch.setattr(pipeline, "MODEL_DIR", tmp_path)
+    with pytest.raises(ModelFileError) as info:
+        GarmentModel.from_assets()
+    assert str(tmp_path) in str(info.value)
