@@ -120,6 +120,10 @@ def bake_item(garment, res: int, frames: dict[str, SlotFrame], k: int = STITCH_S
 
     reg = reg or load_registry()
     order = {s: i for i, s in enumerate(reg.slot_names)}
+    missing = sorted({a.slot for a in slots_of(garment.pattern, reg).values()} - set(frames))
+    if missing:
+        raise ValueError(f"{garment.pattern.name}: no UV frame for slot(s) "
+                         f"{', '.join(missing)} (refit the frames or pass --frames)")
     maps = bake_garment(garment.pattern, garment.box, garment.positions, res, frames)
     slots = sorted(maps, key=order.__getitem__)
     rev = getattr(garment.box, "stitch_reversed", None) or None

@@ -82,12 +82,13 @@ class TrainConfig:
         return d
 
 
-def _resolve_frames(cfg: TrainConfig, run: Path, patterns) -> dict[str, SlotFrame]:
+def _resolve_frames(cfg: TrainConfig, run: Path, patterns, resuming: bool
+                    ) -> dict[str, SlotFrame]:
     """The run's frames: RUN/uv_frames.json on resume, else --frames, the shipped ones, or
     frames fitted to the dataset's patterns when none are shipped yet."""
     mine = run / "uv_frames.json"
-    if mine.is_file():
-        return load_frames(str(mine))
+    if resuming and mine.is_file():
+        return _read_frames(mine)
     if cfg.frames:
         frames = load_frames(cfg.frames)
     else:
@@ -97,6 +98,12 @@ def _resolve_frames(cfg: TrainConfig, run: Path, patterns) -> dict[str, SlotFram
             frames = frames_from_patterns(patterns())
     save_frames(frames, mine)
     return frames
+
+
+def _read_frames(path: Path) -> dict[str, SlotFrame]:
+    """A run's own frames file, read afresh (load_frames caches by path, and a run folder
+    may be rewritten with other frames by --no-resume)."""
+    return load_frames.__wrapped__(str(path))
 
 
 def _epoch_generator(seed: int, epoch: int) -> torch.Generator:
@@ -158,7 +165,7 @@ def plot_history(history: list[dict], path: Path) -> None:
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(12, 2.8), dpi=80)
-    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.18, top=0.88, wspace=0.3)
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.18, top=0.88, wspace=0.4)
     ep = [r["epoch"] + 1 for r in history]
     for i, t in enumerate(TERMS):
         ax = fig.add_subplot(1, len(TERMS), i + 1)
@@ -168,7 +175,9 @@ def plot_history(history: list[dict], path: Path) -> None:
                 ax.plot(ep, y, style, marker=".", label=split)
         ax.set_title(t + (" (cm)" if t in ("rec", "inn", "int") else ""))
         ax.set_xlabel("epoch")
-        if all(v > 0 for r in history for v in [r.get(f"train_{t}", 1.0)] if np.isfinite(v)):
+        vals = [v for r in history for s in ("train", "test")
+                if np.isfinite(v := r.get(f"{s}_{t}", math.nan))]
+        if vals and min(vals) > 0 and max(vals) / min(vals) > 20:  # log only when it helps
             ax.set_yscale("log")
         ax.grid(alpha=0.3)
     fig.axes[0].legend()  # (no tight_layout: it costs more than the rest of an epoch)
@@ -214,7 +223,7 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     def train_patterns():
         return (data.load(r, with_box=False).pattern for r in train_recs + test_recs)
 
-    frames = _resolve_frames(cfg, run, train_patterns)
+    frames = _resolve_frames(cfg, run, train_patterns, ck is not None)
     ds_train = MapDataset(data, train_recs, cfg.res, frames, cfg.stitch_samples, reg)
     ds_test = MapDataset(data, test_recs, cfg.res, frames, cfg.stitch_samples, reg)
     t0 = time.perf_counter()
@@ -290,4 +299,4 @@ def load_run(run: str | os.PathLike) -> tuple[Decoder, PCAEncoder, dict[str, Slo
 
     run = Path(run)
     return (load_decoder(run / "model.pt"), PCAEncoder.load(run / "encoder.npz"),
-            load_frames(str(run / "uv_frames.json")))
+            _read_frames(run / "uv_frames.json"))
