@@ -12,11 +12,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     from .data import cli as data_cli
     from .drape import cli as drape_cli
+    from .model import cli as model_cli
     from .pattern import cli as pattern_cli
 
     pattern_cli.add_commands(sub)
     drape_cli.add_commands(sub)
     data_cli.add_commands(sub)
+    model_cli.add_commands(sub)
     return parser
 
 
