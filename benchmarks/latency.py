@@ -1,0 +1,177 @@
+"""Live-edit latency: NSM edit → mesh vs Newton physics, per base garment type.
+
+For one test-split garment of each of the 12 base types: 50 random small edits (a
+vertex moved 0.5–2 cm), each timed through encode, decode, masks and readout, at every
+resolution a model exists for, with torch on 2 threads and on 1; the off-screen pyvista
+viewport update for the same mesh; and a Newton drape from scratch of the same
+pattern, giving physics ÷ NSM. Warm-up runs (5 per garment) are excluded.
+
+    python benchmarks/latency.py [--model DIR ...] [--data DIR] [--edits 50] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+WARMUP = 5
+
+
+def peak_rss_mb() -> float:
+    """Peak resident set size of this process, MB."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def random_edits(pattern, n: int, seed: int):
+    """n valid patterns, each the original with one vertex moved 0.5–2 cm."""
+    from nsm_core.errors import PatternError
+    from nsm_core.pattern import validate
+    from nsm_core.pattern.edit import HandleKey, handle_position, move_handle
+
+    rng = np.random.default_rng(seed)
+    names = list(pattern.panels)
+    out = []
+    while len(out) < n:
+        name = names[rng.integers(len(names))]
+        key = HandleKey(name, int(rng.integers(len(pattern.panels[name].vertices))))
+        step = rng.normal(size=2)
+        step *= rng.uniform(0.5, 2.0) / np.linalg.norm(step)
+        cand = move_handle(pattern, key, handle_position(pattern, key) + step)
+        try:
+            validate(cand)
+        except PatternError:
+            continue
+        out.append(cand)
+    return out
+
+
+def pick_garments(data: Path | None) -> dict:
+    """{type: pattern}: the first test garment of each base type (templates' defaults
+    when there is no dataset)."""
+    from nsm_core import templates
+
+    out = {}
+    if data is not None and data.is_dir():
+        from nsm_core.data import GarmentDataset
+
+        ds = GarmentDataset(data)
+        for t in templates.BASE_TYPES:
+            recs = ds.records(split="test", types=[t]) or ds.records(types=[t])
+            if recs:
+                out[t] = ds.load(recs[0], with_box=False).pattern
+    for t in templates.BASE_TYPES:
+        out.setdefault(t, templates.default_pattern(t))
+    return out
+
+
+def time_edits(model, edits) -> dict:
+    """p50/p95 ms of each stage over the edits (warm-up excluded)."""
+    for p in edits[:WARMUP]:
+        model.mesh(p)
+    rows = [model.mesh(p).timings for p in edits]
+    keys = rows[0].keys()
+    return {k: {"p50": round(float(np.percentile([r[k] for r in rows], 50)), 2),
+                "p95": round(float(np.percentile([r[k] for r in rows], 95)), 2)} for k in keys}
+
+
+def viewport_update_ms(mesh, repeats: int = 20) -> float:
+    """Median ms to push new points into an existing off-screen pyvista mesh and render."""
+    import pyvista as pv
+
+    faces = np.hstack([np.full((len(mesh.faces), 1), 3), mesh.faces]).ravel()
+    poly = pv.PolyData(np.asarray(mesh.vertices, dtype=np.float64), faces)
+    pl = pv.Plotter(off_screen=True, window_size=(800, 800))
+    pl.add_mesh(poly)
+    pl.render()
+    ts = []
+    for i in range(repeats + 3):
+        t0 = time.perf_counter()
+        poly.points = np.asarray(mesh.vertices) + 0.01 * (i % 2)
+        pl.render()
+        ts.append((time.perf_counter() - t0) * 1e3)
+    pl.close()
+    return round(float(np.median(ts[3:])), 2)
+
+
+def physics_seconds(pattern) -> float:
+    """Wall seconds of a Newton drape from scratch (set-up + simulation)."""
+    from nsm_core.drape import drape_pattern
+
+    t0 = time.perf_counter()
+    drape_pattern(pattern, check=False)
+    return round(time.perf_counter() - t0, 2)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark; print a table, or one JSON object with --json."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", action="append", type=Path,
+                    help="model folder(s) (default: assets/model)")
+    ap.add_argument("--data", type=Path, default=REPO / "data" / "garments")
+    ap.add_argument("--edits", type=int, default=50)
+    ap.add_argument("--types", help="comma-separated subset of the base types")
+    ap.add_argument("--no-physics", action="store_true")
+    ap.add_argument("--no-viewport", action="store_true")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    import torch
+
+    from nsm_core.pipeline import MODEL_DIR, GarmentModel
+
+    folders = args.model or [MODEL_DIR]
+    garments = pick_garments(args.data)
+    if args.types:
+        garments = {t: p for t, p in garments.items() if t in args.types.split(",")}
+    result: dict = {"warmup_excluded": WARMUP, "edits": args.edits, "models": {}, "types": {}}
+    for folder in folders:
+        model = GarmentModel.from_run(folder)
+        res = model.res
+        result["models"][str(res)] = str(folder)
+        for t, pattern in garments.items():
+            edits = random_edits(pattern, args.edits + WARMUP, seed=1)
+            row = result["types"].setdefault(t, {})
+            for threads in (2, 1):
+                torch.set_num_threads(threads)
+                row[f"{res}_t{threads}"] = time_edits(model, edits)
+            if not args.no_viewport and "viewport_ms" not in row:
+                row["viewport_ms"] = viewport_update_ms(model.mesh(pattern).readout.mesh)
+    torch.set_num_threads(2)
+    if not args.no_physics:
+        for t, pattern in garments.items():
+            row = result["types"][t]
+            row["physics_s"] = physics_seconds(pattern)
+            nsm = min(v["total_ms"]["p50"] for k, v in row.items() if k.endswith("_t2"))
+            row["physics_over_nsm"] = round(row["physics_s"] * 1e3 / nsm, 1)
+    result["peak_rss_mb"] = round(peak_rss_mb(), 1)
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    print(f"NSM edit → mesh, ms (p50 / p95), {args.edits} edits per type after {WARMUP} "
+          f"warm-up runs; peak RSS {result['peak_rss_mb']} MB")
+    cols = [k for k in next(iter(result["types"].values())) if "_t" in k]
+    head = f"{'type':<22}" + "".join(f"{c + ' total':>18}{'decode':>9}{'readout':>9}"
+                                     for c in cols)
+    print(head + f"{'view':>7}{'physics s':>11}{'ratio':>8}")
+    for t, row in result["types"].items():
+        line = f"{t:<22}"
+        for c in cols:
+            v = row[c]
+            line += (f"{v['total_ms']['p50']:>10.1f} /{v['total_ms']['p95']:>6.1f}"
+                     f"{v['decode_ms']['p50']:>9.1f}{v['readout_ms']['p50']:>9.1f}")
+        line += f"{row.get('viewport_ms', float('nan')):>7.1f}"
+        line += f"{row.get('physics_s', float('nan')):>11.2f}{row.get('physics_over_nsm', 0):>8.0f}"
+        print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
