@@ -91,12 +91,12 @@ def viewport_update_ms(mesh, repeats: int = 20) -> float:
     poly = pv.PolyData(np.asarray(mesh.vertices, dtype=np.float64), faces)
     pl = pv.Plotter(off_screen=True, window_size=(800, 800))
     pl.add_mesh(poly)
-    pl.render()
+    pl.show(auto_close=False)  # pyvista skips render() until the window was shown once
     ts = []
     for i in range(repeats + 3):
         t0 = time.perf_counter()
         poly.points = np.asarray(mesh.vertices) + 0.01 * (i % 2)
-        pl.render()
+        pl.ren_win.Render()
         ts.append((time.perf_counter() - t0) * 1e3)
     pl.close()
     return round(float(np.median(ts[3:])), 2)
