@@ -39,7 +39,7 @@ class DecoderConfig:
     slot_dim: int = 32
     hidden: int = 256
     base: int = 8
-    channels: tuple[int, ...] = field(default_factory=lambda: (128, 64, 32, 16))
+    channels: tuple[int, ...] = field(default_factory=lambda: (96, 48, 24, 16))
 
     def __post_init__(self) -> None:
         self.channels = tuple(int(c) for c in self.channels)

@@ -68,7 +68,7 @@ class TrainConfig:
     hidden: int = 256
     slot_dim: int = 32
     base: int = 8
-    channels: tuple[int, ...] = (128, 64, 32, 16)
+    channels: tuple[int, ...] = (96, 48, 24, 16)
     frames: str | None = None
     threads: int | None = None
     resume: bool = True

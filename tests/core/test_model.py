@@ -193,7 +193,7 @@ def test_decoder_normalisation_is_applied_in_cm():
 def test_decoder_config_checks_the_resolution():
     with pytest.raises(ValueError):
         DecoderConfig(res=100)
-    assert DecoderConfig(res=128).widths() == [128, 64, 32, 16, 16]
+    assert DecoderConfig(res=128).widths() == [96, 48, 24, 16, 16]
 
 
 # ---- model files --------------------------------------------------------------------------
