@@ -1,0 +1,138 @@
+"""Soak: thousands of random edits through GarmentModel (and some through the GUI).
+
+Every mesh must be finite and no edit may raise anything but a refused-edit error; RSS
+growth from edit 100 to the end must stay ≤ 50 MB. Prints the figures.
+
+    python benchmarks/soak.py [--model DIR] [--edits 5000] [--gui 500] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+def rss_mb() -> float:
+    """Current resident set size, MB (from /proc, so growth is visible, not just the peak)."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * resource.getpagesize() / 2**20
+
+
+def random_edit(pattern, rng):
+    """One random drag: a vertex or control point moved by up to 5 cm, sometimes wildly."""
+    from nsm_core.pattern.edit import HandleKey, handle_position, move_handle
+
+    names = list(pattern.panels)
+    name = names[rng.integers(len(names))]
+    panel = pattern.panels[name]
+    curved = [i for i, e in enumerate(panel.edges) if e.kind in ("quadratic", "cubic")]
+    if curved and rng.random() < 0.3:
+        e = curved[rng.integers(len(curved))]
+        key = HandleKey(name, int(rng.integers(len(panel.edges[e].control))), e)
+    else:
+        key = HandleKey(name, int(rng.integers(len(panel.vertices))))
+    scale = 40.0 if rng.random() < 0.05 else 5.0  # now and then a drag across the sheet
+    return move_handle(pattern, key, handle_position(pattern, key) + rng.normal(size=2) * scale)
+
+
+def soak_model(model, patterns, n: int, seed: int = 0) -> dict:
+    """n random edits (a refused edit keeps the last good pattern), as the editor does."""
+    from nsm_core.errors import PatternError
+    from nsm_core.pattern import validate
+
+    rng = np.random.default_rng(seed)
+    current = list(patterns)
+    refused = meshes = 0
+    rss = []
+    times = []
+    for i in range(n):
+        k = i % len(current)
+        cand = random_edit(current[k], rng)
+        try:
+            validate(cand)
+        except PatternError:
+            refused += 1
+            cand = None
+        if cand is not None:
+            t0 = time.perf_counter()
+            r = model.mesh(cand)
+            times.append((time.perf_counter() - t0) * 1e3)
+            if not np.all(np.isfinite(r.readout.mesh.vertices)):
+                raise AssertionError(f"edit {i}: non-finite mesh")
+            current[k] = cand
+            meshes += 1
+        if i == 100 or i == n - 1 or i % 500 == 0:
+            rss.append((i, rss_mb()))
+    base = next(v for j, v in rss if j == 100) if n > 100 else rss[0][1]
+    return {"edits": n, "meshes": meshes, "refused": refused,
+            "rss_mb_at_100": round(base, 1), "rss_mb_end": round(rss[-1][1], 1),
+            "rss_growth_mb": round(rss[-1][1] - base, 1),
+            "mesh_ms_p50": round(float(np.percentile(times, 50)), 1),
+            "rss_trace": [(j, round(v, 1)) for j, v in rss]}
+
+
+def soak_gui(n: int, model_dir: Path | None, seed: int = 0) -> dict:
+    """n random vertex drags through the main window's document (needs a display)."""
+    from PySide6.QtWidgets import QApplication
+
+    from app.main_window import MainWindow
+
+    app = QApplication.instance() or QApplication([])
+    w = MainWindow()
+    w.show()
+    rng = np.random.default_rng(seed)
+    start = rss_mb()
+    refused = 0
+    for i in range(n):
+        before = w.doc.pattern
+        if not w.doc.edit(random_edit(before, rng), "soak edit"):
+            refused += 1
+            assert w.doc.pattern is before, "a refused edit changed the document"
+        if i % 5 == 0:
+            app.processEvents()
+    app.processEvents()
+    end = rss_mb()
+    w.close()
+    return {"gui_edits": n, "gui_refused": refused, "gui_rss_growth_mb": round(end - start, 1)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the soak; print figures (or one JSON object)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", type=Path, help="model folder (default: assets/model)")
+    ap.add_argument("--edits", type=int, default=5000)
+    ap.add_argument("--gui", type=int, default=0, help="edits through the GUI (needs a display)")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    import torch
+
+    from nsm_core import templates
+    from nsm_core.pipeline import MODEL_DIR, GarmentModel
+
+    torch.set_num_threads(2)
+    model = GarmentModel.from_run(args.model or MODEL_DIR)
+    patterns = [templates.default_pattern(t) for t in templates.BASE_TYPES]
+    out = soak_model(model, patterns, args.edits)
+    if args.gui:
+        out.update(soak_gui(args.gui, args.model))
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for k, v in out.items():
+            print(f"{k:>20}: {v}")
+        ok = out["rss_growth_mb"] <= 50
+        print("RSS growth target (≤ 50 MB from edit 100):", "met" if ok else "MISSED")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
