@@ -5,11 +5,17 @@ number of boundary samples (the same on both sides of a stitch), a constrained D
 triangulation joins them in 2D, and every vertex takes its 3D position by bilinear
 lookup in the panel's map. Seam strips then join the samples of every stitched pair,
 so the garment is one connected mesh with no gaps.
+
+Outline samples sit up to a texel beyond the last masked texel centre, so the map is
+extended past its mask to first order (nearest masked value + its finite-difference
+slope): with the nearest value alone, every outline vertex was pulled about half a texel
+into its panel, and the two sides of a seam about a texel apart (1.3 cm median at 64²).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import triangle
@@ -19,10 +25,11 @@ from scipy import ndimage
 from .panels import slots_of
 from .pattern.geometry import edge_length, sample_edge
 from .pattern.model import EdgeRef, SewingPattern
-from .uv.frames import SlotFrame, load_frames, panel_points_in_frame
-from .uv.maps import extend_map, lookup_positions
+from .uv.frames import SlotFrame, is_mirrored, load_frames
+from .uv.maps import lookup_positions
 
 MIN_EDGE_SAMPLES = 3
+EXTEND_REACH = 3  # texels (L1 distance / 2): how far past the mask the slope is used
 
 
 @dataclass
@@ -39,6 +46,50 @@ class ReadoutMesh:
     panel_names: list[str]
 
 
+@lru_cache(maxsize=8)
+def _texel_grid(res: int) -> tuple[np.ndarray, np.ndarray]:
+    """(R, R) int row and column index grids."""
+    return np.mgrid[0:res, 0:res]
+
+
+def extend_first_order(pos_map: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(R, R, C) map whose unmasked texels near the mask take the nearest masked value plus
+    its slope times the offset (further ones: the nearest value); masked texels unchanged.
+
+    The slope at a masked texel is the central difference over its masked row / column
+    neighbours (one-sided when only one is masked, 0 when none), in value per texel.
+    """
+    if mask.all() or not mask.any():
+        return pos_map
+    res = mask.shape[0]
+    ri, ci = ndimage.distance_transform_edt(~mask, return_distances=False, return_indices=True)
+    out = pos_map[ri, ci]
+    rows, cols = _texel_grid(res)
+    dr, dc = rows - ri, cols - ci
+    # Only the band that bilinear lookups inside an outline can reach: far out, a slope
+    # extrapolated from noisy decoder output would only add error.
+    band = (np.abs(dr) + np.abs(dc) <= 2 * EXTEND_REACH) & ~mask
+    br, bc = np.nonzero(band)
+    r, c = ri[br, bc], ci[br, bc]
+    right = np.minimum(c + 1, res - 1)
+    right = np.where(mask[r, right], right, c)
+    left = np.maximum(c - 1, 0)
+    left = np.where(mask[r, left], left, c)
+    down = np.minimum(r + 1, res - 1)
+    down = np.where(mask[down, c], down, r)
+    up = np.maximum(r - 1, 0)
+    up = np.where(mask[up, c], up, r)
+    gx = (pos_map[r, right] - pos_map[r, left]) / np.maximum(right - left, 1)[:, None]
+    gy = (pos_map[down, c] - pos_map[up, c]) / np.maximum(down - up, 1)[:, None]
+    out[br, bc] += dc[br, bc, None] * gx + dr[br, bc, None] * gy
+    return out
+
+
+def _mirror(points: np.ndarray, mirrored: bool) -> np.ndarray:
+    """Panel-local 2D points (N, 2) cm ↔ the slot's canonical layout (its own inverse)."""
+    return points * [-1.0, 1.0] if mirrored else points
+
+
 def _edge_counts(pattern: SewingPattern, spacing: float) -> dict[EdgeRef, int]:
     """Boundary samples per edge (endpoints included): equal across each stitch."""
     counts = {}
@@ -53,7 +104,7 @@ def _edge_counts(pattern: SewingPattern, spacing: float) -> dict[EdgeRef, int]:
 
 
 def _panel_mesh(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.ndarray,
-                counts: dict[EdgeRef, int], grid_step: int):
+                counts: dict[EdgeRef, int], grid_step: int, mirrored: bool):
     """2D vertices (panel-local cm), faces wound like the loop, and the boundary index of
     each edge's samples (start..end inclusive)."""
     panel = pattern.panels[name]
@@ -69,7 +120,7 @@ def _panel_mesh(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.nd
     edge_idx = [np.where(ix == nb, 0, ix) for ix in edge_idx]  # last sample closes the loop
     # Inner vertices: texel centres of the mask, one texel in from its edge (no slivers
     # against the boundary samples) and inside this outline (the mask may come from PCA).
-    canon_bnd = panel_points_in_frame(panel, bnd)
+    canon_bnd = _mirror(bnd, mirrored)
     inner_mask = ndimage.binary_erosion(mask)
     if grid_step > 1:
         sub = np.zeros_like(inner_mask)
@@ -81,7 +132,7 @@ def _panel_mesh(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.nd
         from matplotlib.path import Path as MplPath
 
         cand = cand[MplPath(canon_bnd).contains_points(cand, radius=-0.3 * frame.cm_per_texel(res))]
-    inner = panel_points_in_frame(panel, cand)  # mirroring is its own inverse
+    inner = _mirror(cand, mirrored)
     verts = np.concatenate([bnd, inner]) if len(inner) else bnd
     seg = np.stack([np.arange(nb), (np.arange(nb) + 1) % nb], 1)
     t = triangle.triangulate({"vertices": verts, "segments": seg}, "pQ")
@@ -139,10 +190,12 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
         if a is None or a.slot not in maps:
             continue
         frame = frames[a.slot]
+        # Once per panel: is_mirrored samples the whole outline.
+        mirrored = is_mirrored(pattern.panels[name])
         verts2, faces, edge_idx = _panel_mesh(pattern, name, frame, masks[a.slot], counts,
-                                              grid_step)
-        tex = frame.to_texel(panel_points_in_frame(pattern.panels[name], verts2), res)
-        ext = extend_map(np.asarray(maps[a.slot], dtype=np.float64), masks[a.slot])
+                                              grid_step, mirrored)
+        tex = frame.to_texel(_mirror(verts2, mirrored), res)
+        ext = extend_first_order(np.asarray(maps[a.slot], dtype=np.float64), masks[a.slot])
         pos = lookup_positions(ext, tex)
         all_v.append(pos)
         all_f.append(faces + offset)
