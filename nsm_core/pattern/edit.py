@@ -144,3 +144,15 @@ def move_handle(pattern: SewingPattern, key: HandleKey, pos: np.ndarray,
                 return out
             _set_handle(out, other, handle_position(pattern, other) + d)
     return out
+
+
+def remove_panel(pattern: SewingPattern, name: str) -> SewingPattern:
+    """A copy of `pattern` without panel `name` and without the stitches that sewed it."""
+    if name not in pattern.panels:
+        from ..errors import PatternError
+
+        raise PatternError("no such panel", name)
+    out = pattern.copy()
+    del out.panels[name]
+    out.stitches = [s for s in out.stitches if name not in (s.a.panel, s.b.panel)]
+    return out
