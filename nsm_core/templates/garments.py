@@ -43,7 +43,7 @@ BODICE_WB: dict[str, Range] = {"bodice_length": (34.0, 40.0, 35.0),
                                "waist_width": (36.0, 48.0, 40.0),
                                "waistband_width": (3.0, 8.0, 5.0)}
 SKIRT: dict[str, Range] = {"skirt_length": (35.0, 95.0, 60.0),
-                           "waist_girth": (74.0, 94.0, 80.0),
+                           "waist_girth": (70.0, 86.0, 76.0),
                            "hip_girth": (102.0, 118.0, 106.0), "flare": (1.05, 2.5, 1.4)}
 DRESS_SKIRT: dict[str, Range] = {"skirt_length": (35.0, 88.0, 60.0),
                                  "hip_girth": (102.0, 118.0, 106.0), "flare": (1.05, 2.5, 1.4)}
@@ -51,7 +51,7 @@ WAISTBAND: dict[str, Range] = {"waistband_width": (3.0, 10.0, 5.0)}
 LEGS: dict[str, Range] = {"hip_girth": (102.0, 120.0, 108.0), "crotch_drop": (1.0, 8.0, 4.0),
                           "inseam": (6.0, 68.0, 62.0), "leg_width": (14.0, 40.0, 22.0),
                           "front_crotch": (3.0, 8.0, 5.0), "back_crotch": (7.0, 14.0, 10.0)}
-PANTS: dict[str, Range] = {"waist_girth": (76.0, 100.0, 84.0), **LEGS}
+PANTS: dict[str, Range] = {"waist_girth": (74.0, 90.0, 82.0), **LEGS}
 
 PARAM_DOCS: dict[str, str] = {
     "chest_width": "front (and back) panel width at the armpit line, cm",
