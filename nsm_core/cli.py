@@ -13,12 +13,14 @@ def build_parser() -> argparse.ArgumentParser:
     from .data import cli as data_cli
     from .drape import cli as drape_cli
     from .model import cli as model_cli
+    from .model import eval_cli
     from .pattern import cli as pattern_cli
 
     pattern_cli.add_commands(sub)
     drape_cli.add_commands(sub)
     data_cli.add_commands(sub)
     model_cli.add_commands(sub)
+    eval_cli.add_commands(sub)
     return parser
 
 

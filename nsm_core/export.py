@@ -10,7 +10,6 @@ from __future__ import annotations
 import io
 import json
 import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -18,30 +17,13 @@ import numpy as np
 import trimesh
 
 from .colors import panel_rgb
+from .fileio import atomic_write_bytes
 from .pattern.model import SewingPattern
 from .pattern.svg import save_svg
 from .readout import ReadoutMesh
 
 SEAM_GROUP = "seams"  # faces joining two panels (the readout's seam strips)
 ATLAS_GAP_CM = 4.0  # gap between panels in the UV atlas
-
-
-def _atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write bytes via a temp file in the same folder and rename (a crash keeps the old file)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def face_panels(readout: ReadoutMesh) -> np.ndarray:
@@ -114,8 +96,8 @@ def export_obj(readout: ReadoutMesh, path: str | os.PathLike) -> None:
     path = Path(path)
     mtl_path = path.with_suffix(".mtl")
     obj, mtl = obj_text(readout, mtl_name=mtl_path.name)
-    _atomic_write_bytes(mtl_path, mtl.encode("utf-8"))
-    _atomic_write_bytes(path, obj.encode("utf-8"))
+    atomic_write_bytes(mtl_path, mtl.encode("utf-8"))
+    atomic_write_bytes(path, obj.encode("utf-8"))
 
 
 def glb_scene(readout: ReadoutMesh) -> trimesh.Scene:
@@ -166,7 +148,7 @@ def glb_scene(readout: ReadoutMesh) -> trimesh.Scene:
 def export_glb(readout: ReadoutMesh, path: str | os.PathLike) -> None:
     """Write a binary glTF: one material per panel, stitched vertex pairs in scene extras."""
     data = glb_scene(readout).export(file_type="glb")
-    _atomic_write_bytes(path, data)
+    atomic_write_bytes(path, data)
 
 
 def export_svg(pattern: SewingPattern, path: str | os.PathLike) -> None:

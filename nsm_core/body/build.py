@@ -22,6 +22,7 @@ import trimesh
 from nsm_core.body import BODY_DIR
 from nsm_core.body.measure import measure_body
 from nsm_core.body.sdf import SDFGrid
+from nsm_core.fileio import atomic_write_bytes
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_CACHE = Path.home() / ".cache" / "anny"
@@ -206,9 +207,7 @@ def signed_distance_grid(mesh: trimesh.Trimesh, spacing: float, margin: float) -
 
 def _atomic_write(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+    atomic_write_bytes(path, data)
 
 
 def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:

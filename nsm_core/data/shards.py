@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import NSMError
+from ..fileio import atomic_open
 
 SHARD_SIZE = 10
 POS_SCALE = 20.0  # int16 steps per cm: 0.05 cm resolution, ±1638 cm range
@@ -87,17 +86,8 @@ def write_shard(path: Path, records: list[GarmentRecord], patterns: dict[int, st
         if r.accepted:
             arrays[f"pos_{r.index}"] = encode_positions(positions[r.index])
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
-    fd, tmp = tempfile.mkstemp(prefix=".shard.", suffix=".npz.tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path) as f:
+        np.savez_compressed(f, **arrays)
 
 
 def read_meta(path: Path) -> list[GarmentRecord]:

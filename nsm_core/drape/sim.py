@@ -13,7 +13,6 @@ import contextlib
 import dataclasses
 import io
 import os
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import NSMError
+from ..fileio import atomic_write_bytes
 from ..pattern.model import SewingPattern
 from .boxmesh import DEFAULT_EDGE_LENGTH, BoxMesh, build_box_mesh
 from .quality import QualityReport, QualityThresholds, check_drape
@@ -119,15 +119,7 @@ class DrapeResult:
         data = self.box.to_trimesh(self.positions).export(file_type=path.suffix.lstrip(".").lower())
         if isinstance(data, str):
             data = data.encode("utf-8")
-        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent or ".")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-            os.replace(tmp, path)
-        except BaseException:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-            raise
+        atomic_write_bytes(path, data)
 
 
 def _as_positions(init_mesh, box: BoxMesh) -> np.ndarray:

@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import os
 import pickle
-import tempfile
 import zipfile
 from pathlib import Path
 
 import torch
 
 from ..errors import ModelFileError
+from ..fileio import atomic_open
 from .decoder import Decoder, DecoderConfig
 
 DECODER_FORMAT = "nsm-decoder"
@@ -28,17 +28,8 @@ VERSION = 1
 
 def save_atomic(obj: dict, path: str | os.PathLike) -> None:
     """torch.save via a temp file in the same folder + rename: a kill leaves the old file."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        torch.save(obj, tmp)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path) as f:
+        torch.save(obj, f)
 
 
 def read_model_file(path: str | os.PathLike, fmt: str) -> dict:

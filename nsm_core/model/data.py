@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 import zipfile
 from collections.abc import Iterable
 from pathlib import Path
@@ -22,6 +20,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from ..fileio import atomic_open
 from ..panels import Registry, load_registry, slots_of
 from ..pattern.geometry import panel_outline, place_points, sample_edge
 from ..pattern.io import pattern_from_dict, pattern_to_dict
@@ -102,15 +101,8 @@ def stitch_uv(pattern: SewingPattern, frames: dict[str, SlotFrame], k: int = STI
 
 def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
     """Compressed .npz written atomically (temp file + rename)."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(path) as f:
+        np.savez_compressed(f, **arrays)
 
 
 def bake_item(garment, res: int, frames: dict[str, SlotFrame], k: int = STITCH_SAMPLES,

@@ -26,8 +26,8 @@ import torch
 
 from ..encoding import PCAEncoder
 from ..errors import ModelFileError
+from ..fileio import atomic_write_text
 from ..panels import load_registry
-from ..pattern.io import atomic_write_text
 from ..uv.frames import SlotFrame, load_frames, save_frames
 from .checkpoint import (
     CHECKPOINT_FORMAT,

@@ -10,13 +10,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..errors import PatternError, PatternFormatError
+from ..fileio import atomic_write_text
 from .model import Edge, EdgeRef, Panel, SewingPattern, Stitch
 
 _NUM = (int, float)
@@ -248,28 +248,6 @@ def pattern_to_dict(pattern: SewingPattern) -> dict[str, Any]:
     if pattern.constraints:
         out["constraints"] = pattern.constraints
     return out
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write text via a temp file in the same folder and rename: a crash leaves the old file."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        # mkstemp makes 0600 files; a saved pattern should get the usual umask mode.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def save_pattern(pattern: SewingPattern, path: str | os.PathLike) -> None:

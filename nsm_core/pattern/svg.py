@@ -8,8 +8,8 @@ from xml.sax.saxutils import escape
 import numpy as np
 
 from ..colors import panel_color, stitch_color
+from ..fileio import atomic_write_text
 from .geometry import control_points, sample_edge
-from .io import atomic_write_text
 from .model import Panel, SewingPattern
 
 GAP_CM = 6.0

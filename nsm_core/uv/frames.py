@@ -79,7 +79,7 @@ def fit_frames(outlines: dict[str, list[np.ndarray]], margin: float = MARGIN
 
 def save_frames(frames: dict[str, SlotFrame], path: Path = FRAMES_PATH) -> None:
     """Write frames as JSON {slot: {origin, extent}}."""
-    from ..pattern.io import atomic_write_text
+    from ..fileio import atomic_write_text
 
     data = {s: {"origin": list(f.origin), "extent": f.extent} for s, f in frames.items()}
     atomic_write_text(path, json.dumps({"units": "cm", "frames": data}, indent=1) + "\n")

@@ -118,7 +118,7 @@ def test_atomic_write_keeps_old_file_on_failure(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr("nsm_core.export.os.replace", boom)
+    monkeypatch.setattr("nsm_core.fileio.os.replace", boom)
     with pytest.raises(RuntimeError):
         export_glb(r, path)
     assert path.read_bytes() == before

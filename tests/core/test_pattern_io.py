@@ -121,7 +121,7 @@ def test_save_is_atomic_and_leaves_no_temp_files(tmp_path, monkeypatch):
     path = tmp_path / "keep.json"
     save_pattern(two_squares(), path)
     before = path.read_text()
-    import nsm_core.pattern.io as io_mod
+    import nsm_core.fileio as io_mod
 
     def boom(*a, **k):
         raise RuntimeError("disk full")

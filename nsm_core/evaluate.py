@@ -1,0 +1,439 @@
+"""Evaluation in the paper's layout: Table 3 (accuracy per garment category) and Table 4
+(the loss ablation), on a built dataset's test split.
+
+For every test garment the model meshes the pattern twice — with masks rasterised from
+the pattern's own outlines and with the PCA⁻¹ masks of its embedding — and each mesh is
+compared with the ground truth, the draped box mesh (`box.to_trimesh(positions)`, its
+panel ids and pattern UVs). All distances are in cm.
+
+- **Chamfer**: mean of the two directed point-to-surface distances (5000 surface samples
+  each way). `metrics.chamfer` (point cloud to point cloud, 20 000 samples each) is kept
+  as `chamfer_points`: it reads 0.3–0.45 cm even for two identical garments, because two
+  independent samplings of one surface are that far apart, which would swamp the
+  differences we want to see.
+- **P2S**: mean distance from points sampled on the prediction to the true surface.
+- **MGLE**: `metrics.mgle`, 20 corresponding points (same panel, nearest pattern point).
+- **Readout checks**: seam closure (distance between the two vertices of every stitched
+  pair), vertices with NaN coordinates, and whether per-vertex pattern UVs are present.
+
+Categories group our 19 types as the paper's dataset does: every `tee*` is a t-shirt,
+`wb_dress*` a dress, `skirt_waistband` a skirt, `wb_jumpsuit*` a jumpsuit, `wb_pants*`
+pants. Category rows and "All" cover the base types; "unseen" covers `UNSEEN_TYPES`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from . import metrics
+from .readout import ReadoutMesh, readout
+from .templates import BASE_TYPES, TEMPLATE_TYPES, UNSEEN_TYPES
+
+CATEGORIES: tuple[str, ...] = ("t-shirt", "jacket", "dress", "skirt", "jumpsuit", "pants")
+ALL_ROW = "All"
+UNSEEN_ROW = "unseen"
+MASK_SOURCES: tuple[str, ...] = ("pattern", "pca")
+METRICS: tuple[str, ...] = ("chamfer", "p2s", "mgle")
+SURFACE_SAMPLES = 5000  # per direction, for P2S and the surface Chamfer
+DEFAULT_DATA = Path(__file__).resolve().parents[1] / "data" / "garments"
+
+# Type-name prefixes of each category, checked in this order ("wb_" types first, so that
+# e.g. wb_pants_straight is pants, not matched by any other rule).
+_PREFIXES: tuple[tuple[str, str], ...] = (
+    ("wb_dress", "dress"), ("wb_jumpsuit", "jumpsuit"), ("wb_pants", "pants"),
+    ("tee", "t-shirt"), ("jacket", "jacket"), ("dress", "dress"), ("skirt", "skirt"),
+    ("jumpsuit", "jumpsuit"), ("pants", "pants"),
+)
+
+
+def category_of(garment_type: str) -> str:
+    """The paper's garment category (one of CATEGORIES) of one of our template types."""
+    for prefix, cat in _PREFIXES:
+        if garment_type.startswith(prefix):
+            return cat
+    raise ValueError(f"garment type '{garment_type}' is in no category")
+
+
+def category_types(types: Iterable[str] = TEMPLATE_TYPES) -> dict[str, list[str]]:
+    """{category: the given types in it}, every category present (possibly empty)."""
+    out: dict[str, list[str]] = {c: [] for c in CATEGORIES}
+    for t in types:
+        out[category_of(t)].append(t)
+    return out
+
+
+def row_types() -> dict[str, list[str]]:
+    """Table 3's rows → the types they average over: categories and All over the base
+    types, `unseen` over UNSEEN_TYPES."""
+    rows = category_types(BASE_TYPES)
+    rows[ALL_ROW] = list(BASE_TYPES)
+    rows[UNSEEN_ROW] = list(UNSEEN_TYPES)
+    return rows
+
+
+# ---- one mesh against the ground truth -------------------------------------------------
+
+def seam_gaps(ro: ReadoutMesh) -> np.ndarray:
+    """(K,) distance, cm, between the two vertices of every stitched pair of a readout."""
+    if len(ro.seam_pairs) == 0:
+        return np.zeros(0)
+    v = np.asarray(ro.mesh.vertices)
+    return np.linalg.norm(v[ro.seam_pairs[:, 0]] - v[ro.seam_pairs[:, 1]], axis=1)
+
+
+def uv_present(ro: ReadoutMesh) -> bool:
+    """True when every vertex carries a finite pattern UV (V, 2) and they are not all equal."""
+    uv = None if ro.uv is None else np.asarray(ro.uv)
+    return bool(uv is not None and uv.shape == (len(ro.mesh.vertices), 2)
+                and np.isfinite(uv).all() and np.ptp(uv) > 0)
+
+
+def score_mesh(pred: trimesh.Trimesh, pred_panel: np.ndarray, pred_uv: np.ndarray,
+               gt: trimesh.Trimesh, gt_panel: np.ndarray, gt_uv: np.ndarray,
+               seed: int = 0, n: int = SURFACE_SAMPLES) -> dict[str, float]:
+    """Chamfer (surface, symmetric), P2S, MGLE and the point-cloud Chamfer, cm."""
+    p2s = metrics.point_to_surface(pred, gt, n, seed)
+    back = metrics.point_to_surface(gt, pred, n, seed + 1)
+    return {"chamfer": 0.5 * (p2s + back), "p2s": p2s,
+            "mgle": metrics.mgle(pred, pred_panel, pred_uv, gt, gt_panel, gt_uv, seed=seed),
+            "chamfer_points": metrics.chamfer(pred, gt, seed=seed)}
+
+
+def score_readout(ro: ReadoutMesh, gt: trimesh.Trimesh, gt_panel: np.ndarray,
+                  gt_uv: np.ndarray, seed: int = 0) -> tuple[dict, np.ndarray]:
+    """(scores, seam gaps (K,) cm) of one read-out mesh; NaN metrics when it has NaNs."""
+    v = np.asarray(ro.mesh.vertices)
+    nan = int((~np.isfinite(v)).any(axis=1).sum())
+    out: dict = {"nan_vertices": nan, "uv_present": uv_present(ro),
+                 "vertices": len(v), "faces": len(ro.mesh.faces)}
+    if nan:  # the metrics would be NaN or fail; count the garment, do not score it
+        out.update({k: math.nan for k in METRICS + ("chamfer_points",)})
+    else:
+        out.update(score_mesh(ro.mesh, ro.panel_id, ro.uv, gt, gt_panel, gt_uv, seed))
+    gaps = seam_gaps(ro)
+    out["seam_median"] = float(np.median(gaps)) if len(gaps) else 0.0
+    out["seam_p95"] = float(np.percentile(gaps, 95)) if len(gaps) else 0.0
+    return out, gaps
+
+
+# ---- garments and the whole split ------------------------------------------------------
+
+@dataclass
+class GarmentScore:
+    """One garment's scores per mask source ('pattern', 'pca', 'oracle@R'), cm."""
+
+    id: str
+    type: str
+    scores: dict[str, dict] = field(default_factory=dict)
+    gaps: dict[str, np.ndarray] = field(default_factory=dict)
+    mask_iou: float | None = None
+    readout_ms: dict[str, float] = field(default_factory=dict)
+    error: str | None = None
+
+    @property
+    def category(self) -> str:
+        """The garment's Table 3 category."""
+        return category_of(self.type)
+
+    def to_dict(self) -> dict:
+        """JSON-friendly summary (no per-pair arrays)."""
+        return _clean({"id": self.id, "type": self.type, "category": self.category,
+                       "unseen": self.type in UNSEEN_TYPES, "mask_iou": self.mask_iou,
+                       "readout_ms": self.readout_ms, "error": self.error, **self.scores})
+
+
+def evaluate_garment(model, garment, sources: Sequence[str] = MASK_SOURCES,
+                     oracle_res: Sequence[int] = (), frames=None, seed: int = 0
+                     ) -> GarmentScore:
+    """Scores of one dataset garment: the model's mesh per mask source (model may be None)
+    and, per R in `oracle_res`, the readout of its ground-truth maps baked at R²."""
+    from .pipeline import mask_agreement
+    from .uv import bake_garment
+
+    rec = garment.record
+    res = GarmentScore(rec.id, rec.type)
+    box, pos = garment.box, garment.positions
+    gt = box.to_trimesh(pos)
+    try:
+        if model is not None:
+            for src in sources:
+                r = model.mesh(garment.pattern, masks=src)
+                res.scores[src], res.gaps[src] = score_readout(r.readout, gt, box.panel_id,
+                                                               box.uv, seed)
+                res.readout_ms[src] = r.timings["readout_ms"]
+            iou = mask_agreement(garment.pattern, model.encoder, model.res, model.frames)
+            res.mask_iou = float(np.mean(list(iou.values()))) if iou else None
+        for R in oracle_res:
+            baked = bake_garment(garment.pattern, box, pos, int(R), frames, normals=False)
+            t0 = time.perf_counter()
+            ro = readout(garment.pattern, {s: m.position for s, m in baked.items()},
+                         {s: m.mask for s, m in baked.items()}, frames)
+            key = f"oracle@{int(R)}"
+            res.readout_ms[key] = (time.perf_counter() - t0) * 1e3
+            res.scores[key], res.gaps[key] = score_readout(ro, gt, box.panel_id, box.uv, seed)
+    except Exception as exc:  # noqa: BLE001 — one bad garment must not end the table
+        res.error = f"{type(exc).__name__}: {exc}"
+    return res
+
+
+def _nanmean(values: list[float]) -> float | None:
+    a = np.asarray([v for v in values if v is not None], dtype=np.float64)
+    a = a[np.isfinite(a)]
+    return float(a.mean()) if len(a) else None
+
+
+def aggregate(scores: list[GarmentScore], source: str) -> dict:
+    """A row's numbers for one source: mean Chamfer/P2S/MGLE over its garments, seam gaps
+    pooled over every stitched pair (median, p95), NaN vertices summed, UVs on all."""
+    have = [s for s in scores if source in s.scores]
+    out: dict = {"n": len(have)}
+    for k in METRICS + ("chamfer_points",):
+        out[k] = _nanmean([s.scores[source][k] for s in have])
+    gaps = np.concatenate([s.gaps[source] for s in have]) if have else np.zeros(0)
+    out["seam_median"] = float(np.median(gaps)) if len(gaps) else None
+    out["seam_p95"] = float(np.percentile(gaps, 95)) if len(gaps) else None
+    out["nan_vertices"] = int(sum(s.scores[source]["nan_vertices"] for s in have))
+    out["uv_present"] = bool(have) and all(s.scores[source]["uv_present"] for s in have)
+    ms = [s.readout_ms[source] for s in have if source in s.readout_ms]
+    out["readout_ms_median"] = float(np.median(ms)) if ms else None
+    return out
+
+
+def _row(scores: list[GarmentScore], types: list[str], sources: Sequence[str]) -> dict:
+    mine = [s for s in scores if s.type in set(types)]
+    ious = [s.mask_iou for s in mine if s.mask_iou is not None]
+    row = {"n": len(mine), "types": sorted({s.type for s in mine})}
+    for src in sources:
+        row[src] = aggregate(mine, src)
+    row["mask_iou"] = float(np.mean(ious)) if ious else None
+    row["mask_iou_min"] = float(np.min(ious)) if ious else None
+    return row
+
+
+def build_report(scores: list[GarmentScore], sources: Sequence[str]) -> dict:
+    """Table 3 rows, unseen-by-category rows and the overall readout block from scores."""
+    ok = [s for s in scores if s.error is None]
+    rows = {name: _row(ok, types, sources) for name, types in row_types().items()}
+    unseen = {c: _row(ok, ts, sources) for c, ts in category_types(UNSEEN_TYPES).items() if ts}
+    overall = {}
+    for src in sources:
+        a = aggregate(ok, src)
+        overall[src] = {"seam_median": a["seam_median"], "seam_p95": a["seam_p95"],
+                        "nan_vertices": a["nan_vertices"], "uv_present": a["uv_present"],
+                        "readout_ms_median": a["readout_ms_median"]}
+    return {"rows": rows, "unseen_by_category": unseen, "readout": overall,
+            "failures": [{"id": s.id, "type": s.type, "error": s.error}
+                         for s in scores if s.error is not None]}
+
+
+def select_records(dataset, split: str = "test", types: Sequence[str] | None = None,
+                   limit: int | None = None) -> list:
+    """The split's accepted records of the given types, at most `limit` per type."""
+    recs = dataset.records(split, list(types) if types else None)
+    if limit is None:
+        return recs
+    kept, seen = [], {}
+    for r in recs:
+        if seen.get(r.type, 0) < limit:
+            kept.append(r)
+            seen[r.type] = seen.get(r.type, 0) + 1
+    return kept
+
+
+def evaluate(model, dataset, split: str = "test", types: Sequence[str] | None = None,
+             limit: int | None = None, oracle_res: Sequence[int] = (), progress: bool = True,
+             seed: int = 0, frames=None) -> dict:
+    """The whole Table 3 report (a JSON-friendly dict) of `model` (a GarmentModel, or None
+    for ground-truth readouts only) on a GarmentDataset split."""
+    from tqdm import tqdm
+
+    from .uv import load_frames
+
+    t0 = time.perf_counter()
+    frames = frames or (model.frames if model is not None else load_frames())
+    sources = (list(MASK_SOURCES) if model is not None else []) + \
+        [f"oracle@{int(r)}" for r in oracle_res]
+    recs = select_records(dataset, split, types, limit)
+    scores = []
+    for rec in tqdm(recs, desc=f"eval {split}", unit="garment", disable=not progress):
+        try:
+            g = dataset.load(rec)
+        except Exception as exc:  # noqa: BLE001 — a garment whose box mesh changed, say
+            scores.append(GarmentScore(rec.id, rec.type, error=f"{type(exc).__name__}: {exc}"))
+            continue
+        scores.append(evaluate_garment(model, g, MASK_SOURCES, oracle_res, frames, seed))
+    report = build_report(scores, sources)
+    report.update({
+        "split": split, "res": None if model is None else int(model.res),
+        "sources": sources, "units": "cm", "n_garments": len(recs),
+        "n_scored": sum(s.error is None for s in scores), "limit_per_type": limit,
+        "categories": category_types(TEMPLATE_TYPES), "row_types": row_types(),
+        "garments": [s.to_dict() for s in scores],
+        "seconds": round(time.perf_counter() - t0, 1),
+    })
+    return _clean(report)
+
+
+def _clean(obj):
+    """NaN/inf → None and numpy scalars → Python, recursively (strict JSON)."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+# ---- text tables ------------------------------------------------------------------------
+
+def _f(v, width: int = 7, digits: int = 3) -> str:
+    return f"{'—':>{width}}" if v is None else f"{v:{width}.{digits}f}"
+
+
+def format_table(report: dict, title: str = "") -> str:
+    """Table 3 as text: one line per row, Chamfer/P2S/MGLE per source, mask IoU, cm."""
+    sources = report["sources"]
+    head = f"{'category':<10} {'n':>4}"
+    sub = f"{'':<10} {'':>4}"
+    for src in sources:
+        label = {"pattern": "pattern masks", "pca": "PCA⁻¹ masks"}.get(src, src)
+        head += f" | {label:^23}"
+        sub += f" | {'Chamfer':>7} {'P2S':>7} {'MGLE':>7}"
+    if "pca" in sources:
+        head += f" | {'mask':>6}"
+        sub += f" | {'IoU':>6}"
+    lines = [title] if title else []
+    lines += [head, sub, "-" * len(sub)]
+    for name, row in report["rows"].items():
+        if name == UNSEEN_ROW:
+            lines.append("-" * len(sub))
+        line = f"{name:<10} {row['n']:>4}"
+        for src in sources:
+            a = row[src]
+            line += " | " + " ".join(_f(a[k]) for k in METRICS)
+        if "pca" in sources:
+            line += " | " + _f(row["mask_iou"], 6)
+        lines.append(line)
+    lines.append("")
+    lines.append("readout (all scored garments): seam closure median / p95 cm, NaN vertices, "
+                 "pattern UVs, readout ms (median)")
+    for src, a in report["readout"].items():
+        lines.append(f"  {src:<12} {_f(a['seam_median'], 6)} / {_f(a['seam_p95'], 6)}   "
+                     f"NaN {a['nan_vertices']}   UVs {'yes' if a['uv_present'] else 'NO'}   "
+                     f"{_f(a['readout_ms_median'], 6, 1)} ms")
+    if report.get("unseen_by_category"):
+        parts = []
+        for c, row in report["unseen_by_category"].items():
+            a = row[sources[0]] if sources else {}
+            parts.append(f"{c} (n={row['n']}): {_f(a.get('chamfer'), 0)}")
+        lines.append(f"unseen by category, Chamfer ({sources[0]}): " + "; ".join(parts))
+    if report["failures"]:
+        lines.append(f"{len(report['failures'])} garment(s) failed: "
+                     + "; ".join(f"{f['id']}: {f['error']}" for f in report["failures"][:5]))
+    lines.append(f"{report['n_scored']}/{report['n_garments']} garments of the "
+                 f"{report['split']} split, distances in cm (Chamfer: symmetric surface "
+                 f"distance; P2S: prediction → truth), {report['seconds']} s")
+    return "\n".join(lines)
+
+
+# ---- Table 4: the loss ablation --------------------------------------------------------
+
+def ablation_rows() -> list[tuple[str, str, object]]:
+    """(folder, label, LossWeights) of Table 4's four rows: L_rec; + L_inn; + L_int; + L_nor."""
+    from .model.losses import LossWeights
+
+    d = LossWeights()
+    return [("rec", "L_rec", LossWeights(d.rec, 0.0, 0.0, 0.0)),
+            ("rec_inn", "+ L_inn", LossWeights(d.rec, d.inn, 0.0, 0.0)),
+            ("rec_inn_int", "+ L_int", LossWeights(d.rec, d.inn, d.int, 0.0)),
+            ("full", "+ L_nor (full)", LossWeights(d.rec, d.inn, d.int, d.nor))]
+
+
+def training_finished(run: Path, epochs: int, weights, res: int) -> bool:
+    """True when `run` holds a finished training of ≥ `epochs` epochs with these weights
+    and resolution (train() writes train_config.json after its last epoch)."""
+    cfg_path, model_path = run / "train_config.json", run / "model.pt"
+    if not (cfg_path.is_file() and model_path.is_file()):
+        return False
+    try:
+        cfg = json.loads(cfg_path.read_text())
+    except (OSError, ValueError):
+        return False
+    return (int(cfg.get("epochs", -1)) >= epochs and int(cfg.get("res", -1)) == res
+            and cfg.get("weights") == weights.to_dict())
+
+
+def run_ablation(data: str | Path, out: str | Path, epochs: int = 3, res: int = 64,
+                 batch: int = 8, lr: float = 1e-3, seed: int = 0, threads: int | None = 1,
+                 max_steps: int | None = None, split: str = "test",
+                 types: Sequence[str] | None = None, limit: int | None = None,
+                 progress: bool = True, log: Callable[[str], None] = print) -> dict:
+    """Train the four loss settings briefly into `out/<row>` (skipping finished ones, and
+    resuming interrupted ones) and evaluate each; returns {"rows": {label: report}, ...}."""
+    from .data import GarmentDataset
+    from .model import train as train_mod
+    from .pipeline import GarmentModel
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    dataset = GarmentDataset(data)
+    reports, trained = {}, {}
+    for folder, label, weights in ablation_rows():
+        run = out / folder
+        if training_finished(run, epochs, weights, res):
+            log(f"{label}: {run} already trained for {epochs} epochs; evaluating it")
+            trained[label] = False
+        else:
+            log(f"{label}: training {epochs} epoch(s) into {run}")
+            train_mod.train(train_mod.TrainConfig(
+                data=str(data), out=str(run), res=res, epochs=epochs, batch=batch, lr=lr,
+                seed=seed, threads=threads, weights=weights, max_steps=max_steps),
+                progress=progress, log=log)
+            trained[label] = True
+        model = GarmentModel.from_run(run, threads=threads)
+        rep = evaluate(model, dataset, split, types, limit, progress=progress, seed=seed)
+        rep["run"] = str(run)
+        rep["weights"] = weights.to_dict()
+        reports[label] = rep
+    return {"epochs": epochs, "res": res, "max_steps": max_steps, "out": str(out),
+            "trained_now": trained, "rows": reports}
+
+
+def format_ablation(ab: dict) -> str:
+    """Table 4 as text: per loss setting, All-row Chamfer/P2S/MGLE and seam closure, cm."""
+    steps = f", at most {ab['max_steps']} steps per epoch" if ab.get("max_steps") else ""
+    lines = [f"Table 4 (loss ablation): each model trained only {ab['epochs']} epoch(s) at "
+             f"{ab['res']}²{steps} — a short schedule, not the paper's; compare rows, not "
+             f"absolute values with the paper",
+             f"{'losses':<16} | {'Chamfer':>7} {'P2S':>7} {'MGLE':>7} | {'seam med':>8} "
+             f"{'p95':>6} | {'unseen Ch.':>10}"]
+    lines.append("-" * len(lines[-1]))
+    for label, rep in ab["rows"].items():
+        a = rep["rows"][ALL_ROW]["pattern"]
+        u = rep["rows"][UNSEEN_ROW]["pattern"]
+        lines.append(f"{label:<16} | {_f(a['chamfer'])} {_f(a['p2s'])} {_f(a['mgle'])} | "
+                     f"{_f(a['seam_median'], 8)} {_f(a['seam_p95'], 6)} | "
+                     f"{_f(u['chamfer'], 10)}")
+    lines.append("All row (base types), pattern masks, test split; distances in cm")
+    return "\n".join(lines)
+
+
+__all__ = ["CATEGORIES", "ALL_ROW", "UNSEEN_ROW", "MASK_SOURCES", "category_of",
+           "category_types", "row_types", "seam_gaps", "uv_present", "score_mesh",
+           "score_readout", "GarmentScore", "evaluate_garment", "aggregate", "build_report",
+           "select_records", "evaluate", "format_table", "ablation_rows", "training_finished",
+           "run_ablation", "format_ablation"]

@@ -1,0 +1,102 @@
+"""`nsm eval`: Table 3 (accuracy per garment category) and, with --ablation, Table 4."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+DEFAULT_ABLATION_EPOCHS = 3
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Register `nsm eval`."""
+    p = sub.add_parser("eval", help="evaluate a model on the dataset's test split "
+                                    "(the paper's Table 3; --ablation: Table 4)")
+    p.add_argument("--split", default="test", choices=("train", "test"))
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+    p.add_argument("--model", default=None,
+                   help="run folder with model.pt, encoder.npz, uv_frames.json "
+                        "(default: the shipped assets/model)")
+    p.add_argument("--data", default=None, help="dataset folder (default: data/garments)")
+    p.add_argument("--res", type=int, nargs="+", default=[], metavar="R",
+                   help="also read out the ground-truth maps baked at R² (the readout's own "
+                        "error, no decoder), e.g. --res 64 128")
+    p.add_argument("--oracle-only", action="store_true",
+                   help="no model: only the ground-truth readouts of --res (default 128)")
+    p.add_argument("--limit", type=int, default=None, metavar="N",
+                   help="at most N garments per type")
+    p.add_argument("--types", nargs="+", default=None, help="only these garment types")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="surface sampling / MGLE point seed")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    a = p.add_argument_group("Table 4 (loss ablation)")
+    a.add_argument("--ablation", action="store_true",
+                   help="train the four loss settings briefly, then evaluate each")
+    a.add_argument("--ablation-out", default=None,
+                   help="folder for the four runs (rec, rec_inn, rec_inn_int, full); "
+                        "finished runs are not trained again")
+    a.add_argument("--ablation-epochs", type=int, default=DEFAULT_ABLATION_EPOCHS,
+                   help=f"epochs per setting (default {DEFAULT_ABLATION_EPOCHS}: short)")
+    a.add_argument("--ablation-res", type=int, default=64, choices=(32, 64, 128, 256))
+    a.add_argument("--ablation-batch", type=int, default=8)
+    a.add_argument("--ablation-lr", type=float, default=1e-3)
+    a.add_argument("--ablation-max-steps", type=int, default=None,
+                   help="cap steps per epoch (smoke runs)")
+    p.set_defaults(func=cmd_eval)
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    """Run the evaluation and print the tables (or one JSON object with --json)."""
+    import torch
+
+    from .. import evaluate as ev
+    from ..data.shards import DatasetError
+    from ..errors import NSMError
+
+    torch.set_num_threads(max(1, args.threads))
+    data = args.data or str(ev.DEFAULT_DATA)
+    progress = not args.no_progress
+    # Tables go to stdout; with --json, stdout holds only the JSON object.
+    log = (lambda msg: print(msg, file=sys.stderr)) if args.json else print
+    try:
+        if args.ablation:
+            if not args.ablation_out:
+                print("nsm eval: --ablation needs --ablation-out DIR", file=sys.stderr)
+                return 2
+            out = ev.run_ablation(data, args.ablation_out, args.ablation_epochs,
+                                  args.ablation_res, args.ablation_batch, args.ablation_lr,
+                                  args.seed, args.threads, args.ablation_max_steps,
+                                  args.split, args.types, args.limit, progress, log)
+            out["data"] = data
+            if args.json:
+                print(json.dumps(ev._clean(out), allow_nan=False))
+            else:
+                print(ev.format_ablation(out))
+            return 0
+        from ..data import GarmentDataset
+        from ..pipeline import GarmentModel
+
+        dataset = GarmentDataset(data)
+        if args.oracle_only:
+            model, model_dir = None, None
+            oracle = args.res or [128]
+        else:
+            model = (GarmentModel.from_run(args.model, threads=args.threads) if args.model
+                     else GarmentModel.from_assets(threads=args.threads))
+            model_dir = args.model or "assets/model"
+            oracle = args.res
+        report = ev.evaluate(model, dataset, args.split, args.types, args.limit, oracle,
+                             progress, args.seed)
+    except (NSMError, DatasetError, ValueError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    report["model"] = model_dir
+    report["data"] = data
+    if args.json:
+        print(json.dumps(report, allow_nan=False))
+    else:
+        title = (f"Table 3 — {args.split} split, model {model_dir or '(none: ground-truth maps)'}"
+                 + (f" ({report['res']}²)" if report["res"] else ""))
+        print(ev.format_table(report, title))
+    return 0
