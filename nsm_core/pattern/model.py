@@ -64,6 +64,11 @@ class Panel:
         return Panel(self.name, self.vertices.copy(), [e.copy() for e in self.edges],
                      self.translation.copy(), self.rotation.copy(), self.label)
 
+    def geometry_key(self) -> tuple:
+        """A hashable digest of the 2D shape (vertices and edges; not the 3D placement)."""
+        return (self.vertices.tobytes(),
+                tuple((e.start, e.end, e.kind, e.control) for e in self.edges))
+
 
 @dataclass(frozen=True)
 class EdgeRef:

@@ -8,7 +8,8 @@ import numpy as np
 
 from ..panels import slots_of
 from ..pattern.geometry import panel_outline
-from ..pattern.model import SewingPattern
+from ..lru import LRU
+from ..pattern.model import Panel, SewingPattern
 from .frames import SlotFrame, load_frames, panel_points_in_frame
 from .maps import bake_panel_maps, rasterize_mask
 
@@ -27,16 +28,26 @@ class SlotMaps:
     normal: np.ndarray | None
 
 
+_MASKS: LRU[np.ndarray] = LRU(512)
+
+
+def panel_mask(panel: Panel, frame: SlotFrame, res: int) -> np.ndarray:
+    """(R, R) bool mask of one panel's real outline in its slot frame (memoised)."""
+    def compute() -> np.ndarray:
+        pts = panel_points_in_frame(panel, panel_outline(panel, OUTLINE_SAMPLES))
+        mask = rasterize_mask(frame.to_texel(pts, res), res)
+        mask.setflags(write=False)  # shared by every caller: nobody may change it
+        return mask
+
+    return _MASKS.get((panel.geometry_key(), frame, res), compute)
+
+
 def pattern_masks(pattern: SewingPattern, res: int, frames: dict[str, SlotFrame] | None = None
                   ) -> dict[str, np.ndarray]:
     """(R, R) bool mask per slot, rasterised from the pattern's real outlines."""
     frames = frames or load_frames()
-    out = {}
-    for name, a in slots_of(pattern).items():
-        panel = pattern.panels[name]
-        pts = panel_points_in_frame(panel, panel_outline(panel, OUTLINE_SAMPLES))
-        out[a.slot] = rasterize_mask(frames[a.slot].to_texel(pts, res), res)
-    return out
+    return {a.slot: panel_mask(pattern.panels[name], frames[a.slot], res)
+            for name, a in slots_of(pattern).items()}
 
 
 def _vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:

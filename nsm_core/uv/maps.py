@@ -16,8 +16,17 @@ def texel_centres(res: int) -> np.ndarray:
 
 def rasterize_mask(outline_texel: np.ndarray, res: int) -> np.ndarray:
     """(res, res) bool mask of texels whose centre lies inside the closed outline (K, 2) texels."""
-    path = MplPath(np.asarray(outline_texel, dtype=np.float64))
-    return path.contains_points(texel_centres(res)).reshape(res, res)
+    poly = np.asarray(outline_texel, dtype=np.float64)
+    mask = np.zeros((res, res), dtype=bool)
+    # Only texels in the outline's bounding box can be inside: test those alone.
+    c0, r0 = np.clip(np.floor(poly.min(0)).astype(int), 0, res)
+    c1, r1 = np.clip(np.ceil(poly.max(0)).astype(int), 0, res)
+    if c1 <= c0 or r1 <= r0:
+        return mask
+    r, c = np.mgrid[r0:r1, c0:c1]
+    pts = np.stack([c.ravel() + 0.5, r.ravel() + 0.5], axis=1)
+    mask[r0:r1, c0:c1] = MplPath(poly).contains_points(pts).reshape(r1 - r0, c1 - c0)
+    return mask
 
 
 def bake_panel_maps(uv_texel: np.ndarray, faces: np.ndarray, positions: np.ndarray,
