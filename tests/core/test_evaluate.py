@@ -1,0 +1,217 @@
+"""Evaluation: category grouping, metrics sanity, Table 3 structure, `nsm eval --json`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from nsm_core import evaluate as ev
+from nsm_core import templates
+from nsm_core.cli import main
+from nsm_core.drape import build_box_mesh
+from nsm_core.encoding import PCAEncoder
+from nsm_core.model.checkpoint import save_decoder
+from nsm_core.model.decoder import Decoder, DecoderConfig
+from nsm_core.panels import load_registry, slots_of
+from nsm_core.pattern.geometry import place_points
+from nsm_core.pipeline import GarmentModel
+from nsm_core.uv import load_frames, panel_points_in_frame
+from nsm_core.uv.frames import save_frames
+
+DATA = Path(__file__).resolve().parents[2] / "data" / "garments"
+ROWS = list(ev.CATEGORIES) + [ev.ALL_ROW, ev.UNSEEN_ROW]
+
+
+def test_every_type_is_in_exactly_one_category():
+    groups = ev.category_types(templates.TEMPLATE_TYPES)
+    assert list(groups) == list(ev.CATEGORIES)
+    flat = [t for ts in groups.values() for t in ts]
+    assert sorted(flat) == sorted(templates.TEMPLATE_TYPES) and len(set(flat)) == len(flat)
+    assert all(groups[c] for c in ev.CATEGORIES)  # no empty category
+    expect = {"tee_hood": "t-shirt", "tee_sleeveless": "t-shirt",
+              "jacket_hood_sleeveless": "jacket", "wb_dress_sleeveless": "dress",
+              "dress": "dress", "skirt_waistband": "skirt", "skirt_8_panels": "skirt",
+              "wb_jumpsuit_sleeveless": "jumpsuit", "jumpsuit": "jumpsuit",
+              "wb_pants_straight": "pants", "pants_flare": "pants"}
+    for t, c in expect.items():
+        assert ev.category_of(t) == c
+    with pytest.raises(ValueError):
+        ev.category_of("hat")
+
+
+def test_rows_cover_base_types_and_unseen_types_apart():
+    rows = ev.row_types()
+    assert list(rows) == ROWS
+    assert rows[ev.ALL_ROW] == list(templates.BASE_TYPES)
+    assert rows[ev.UNSEEN_ROW] == list(templates.UNSEEN_TYPES)
+    in_categories = [t for c in ev.CATEGORIES for t in rows[c]]
+    assert sorted(in_categories) == sorted(templates.BASE_TYPES)
+
+
+def test_metrics_of_identical_meshes_are_zero():
+    box = build_box_mesh(templates.default_pattern("tee"))
+    m = box.to_trimesh()
+    s = ev.score_mesh(m, box.panel_id, box.uv, m, box.panel_id, box.uv, n=1000)
+    assert s["chamfer"] < 1e-6 and s["p2s"] < 1e-6 and s["mgle"] < 1e-6
+    # The point-cloud Chamfer only has its sampling floor (why it is not the headline).
+    assert 0.0 < s["chamfer_points"] < 1.0
+
+
+def test_metrics_see_a_shift():
+    box = build_box_mesh(templates.default_pattern("skirt_2_panels"))
+    m = box.to_trimesh()
+    moved = box.to_trimesh(box.vertices + [0.0, 0.0, 2.0])
+    s = ev.score_mesh(moved, box.panel_id, box.uv, m, box.panel_id, box.uv, n=1000)
+    assert 0.2 < s["p2s"] <= 2.0 + 1e-6 and 0.2 < s["chamfer"] <= 2.0 + 1e-6
+    assert s["mgle"] < 1e-6  # a rigid motion keeps every geodesic length
+
+
+@pytest.fixture(scope="module")
+def tiny_model() -> GarmentModel:
+    """An encoder fitted on template samples and an untrained decoder (outputs its mean)."""
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    pats = [templates.sample(t, rng) for t in templates.TEMPLATE_TYPES for _ in range(6)]
+    frames = load_frames()
+    decoder = Decoder(DecoderConfig(res=32))
+    # Mean maps = each slot's panel laid flat in a default template's 3D placement, so an
+    # untrained D outputs surfaces around the body, a few cm from a drape (all-zero maps
+    # collapse a mesh to a point; far-off ones make the surface metrics crawl).
+    res = decoder.config.res
+    rows, cols = np.mgrid[0:res, 0:res]
+    texel = np.stack([cols.ravel() + 0.5, rows.ravel() + 0.5], axis=1)
+    reg = load_registry()
+    mean = np.zeros((len(reg.slot_names), 3, res, res), np.float32)
+    for t in templates.TEMPLATE_TYPES:
+        pat = templates.default_pattern(t)
+        for name, a in slots_of(pat, reg).items():
+            panel = pat.panels[name]
+            local = panel_points_in_frame(panel, frames[a.slot].from_texel(texel, res))
+            mean[reg.slot_names.index(a.slot)] = place_points(panel, local).T.reshape(3, res,
+                                                                                      res)
+    decoder.set_normalisation(torch.from_numpy(mean), 1.0)
+    return GarmentModel(decoder, PCAEncoder().fit(pats), frames)
+
+
+@pytest.fixture(scope="module")
+def dataset_split():
+    """(dataset, split, three types) from data/garments; skips when it is absent or empty."""
+    from nsm_core.data import DatasetError, GarmentDataset
+
+    try:
+        ds = GarmentDataset(DATA)
+        recs = ds.records()
+    except DatasetError:
+        pytest.skip("data/garments is not there")
+    if not recs:
+        pytest.skip("data/garments has no accepted garment yet")
+    split = "test" if ds.records("test") else "train"
+    types = sorted({r.type for r in ds.records(split)})[:3]
+    return ds, split, types
+
+
+def _check_table(report: dict, sources: list[str]):
+    assert list(report["rows"]) == ROWS
+    assert report["sources"] == sources and report["units"] == "cm"
+    assert report["n_scored"] == report["n_garments"] > 0, report["failures"]
+    scored = 0
+    for name, row in report["rows"].items():
+        assert set(row) >= {"n", "types", "mask_iou", *sources}
+        for src in sources:
+            a = row[src]
+            assert set(a) >= {"n", "chamfer", "p2s", "mgle", "chamfer_points", "seam_median",
+                              "seam_p95", "nan_vertices", "uv_present"}
+            if a["n"]:
+                assert all(np.isfinite(a[k]) and a[k] >= 0 for k in ("chamfer", "p2s", "mgle",
+                                                                      "seam_median"))
+                assert a["nan_vertices"] == 0 and a["uv_present"] is True
+            else:
+                assert a["chamfer"] is None
+        if name in (ev.ALL_ROW, ev.UNSEEN_ROW):
+            scored += row["n"]
+    assert scored == report["n_scored"]
+
+
+def test_evaluation_of_a_tiny_model_gives_table_3(tiny_model, dataset_split):
+    ds, split, types = dataset_split
+    report = ev.evaluate(tiny_model, ds, split, types, limit=1, progress=False)
+    _check_table(report, ["pattern", "pca"])
+    assert report["n_garments"] == len(types)
+    for row in report["rows"].values():
+        if row["n"]:
+            assert 0.0 <= row["mask_iou"] <= 1.0
+    text = ev.format_table(report, "Table 3")
+    assert all(name in text for name in ROWS) and "Chamfer" in text
+    json.dumps(report, allow_nan=False)  # strict JSON: no NaN anywhere
+
+
+def test_cli_json_contract(tiny_model, dataset_split, tmp_path, capsys):
+    ds, split, types = dataset_split
+    run = tmp_path / "run"
+    run.mkdir()
+    save_decoder(tiny_model.decoder, run / "model.pt", load_registry().slot_names, 0)
+    tiny_model.encoder.save(run / "encoder.npz")
+    save_frames(tiny_model.frames, run / "uv_frames.json")
+    rc = main(["eval", "--json", "--model", str(run), "--data", str(ds.root), "--split", split,
+               "--types", types[0], "--limit", "1", "--res", "32", "--no-progress"])
+    assert rc == 0
+    report = json.loads(capsys.readouterr().out)
+    assert set(report) >= {"split", "model", "data", "res", "sources", "units", "n_garments",
+                           "n_scored", "limit_per_type", "categories", "row_types", "rows",
+                           "unseen_by_category", "readout", "failures", "garments", "seconds"}
+    _check_table(report, ["pattern", "pca", "oracle@32"])
+    assert report["res"] == 32 and report["model"] == str(run)
+    assert set(report["readout"]) == {"pattern", "pca", "oracle@32"}
+    assert set(report["readout"]["pattern"]) == {"seam_median", "seam_p95", "nan_vertices",
+                                                 "uv_present", "readout_ms_median"}
+    g = report["garments"][0]
+    assert set(g) >= {"id", "type", "category", "unseen", "mask_iou", "pattern", "pca",
+                      "oracle@32", "error"}
+
+
+def test_cli_reports_a_missing_model(tmp_path, capsys):
+    rc = main(["eval", "--model", str(tmp_path), "--data", str(tmp_path), "--no-progress"])
+    assert rc == 1 and "error" in capsys.readouterr().err
+
+
+def test_ablation_trains_four_settings_and_skips_finished_ones(tmp_path, monkeypatch):
+    from nsm_core.model import train as train_mod
+
+    calls = []
+
+    def fake_train(cfg, progress=True, log=print):
+        calls.append(cfg)
+        out = Path(cfg.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "model.pt").write_bytes(b"")
+        (out / "train_config.json").write_text(json.dumps(cfg.to_dict()))
+        return {"epochs": cfg.epochs, "history": [], "run": str(out)}
+
+    monkeypatch.setattr(train_mod, "train", fake_train)
+    monkeypatch.setattr(GarmentModel, "from_run", classmethod(lambda cls, run, threads=None: run))
+    fake_report = {"rows": {r: {"pattern": {"n": 1, "chamfer": 1.0, "p2s": 1.0, "mgle": 1.0,
+                                            "seam_median": 0.1, "seam_p95": 0.2}}
+                            for r in ROWS}}
+    monkeypatch.setattr(ev, "evaluate", lambda *a, **k: dict(fake_report))
+    monkeypatch.setattr("nsm_core.data.GarmentDataset", lambda root: None)
+    ab = ev.run_ablation(tmp_path / "data", tmp_path / "ab", epochs=2, progress=False,
+                         log=lambda m: None)
+    assert [Path(c.out).name for c in calls] == ["rec", "rec_inn", "rec_inn_int", "full"]
+    w = [c.weights for c in calls]
+    assert (w[0].inn, w[0].int, w[0].nor) == (0, 0, 0)
+    assert w[1].inn > 0 and (w[1].int, w[1].nor) == (0, 0)
+    assert w[2].int > 0 and w[2].nor == 0 and w[3].nor > 0
+    assert all(c.epochs == 2 for c in calls) and all(ab["trained_now"].values())
+    calls.clear()
+    ab = ev.run_ablation(tmp_path / "data", tmp_path / "ab", epochs=2, progress=False,
+                         log=lambda m: None)
+    assert calls == [] and not any(ab["trained_now"].values())  # resumable: nothing to redo
+    ev.run_ablation(tmp_path / "data", tmp_path / "ab", epochs=3, progress=False,
+                    log=lambda m: None)
+    assert len(calls) == 4  # more epochs asked: each run continues
+    text = ev.format_ablation(ab)
+    assert "2 epoch(s)" in text and "L_rec" in text and "+ L_nor" in text

@@ -1,0 +1,114 @@
+"""Readout of ground-truth UV-position maps reproduces the draped garment (cm)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nsm_core import metrics
+from nsm_core.panels import slots_of
+from nsm_core.readout import extend_first_order, readout
+from nsm_core.uv import bake_garment, load_frames
+
+DATA = Path(__file__).resolve().parents[2] / "data" / "garments"
+# One type per body region and seam layout; skirt_2_panels has the coarsest frame.
+TYPES = ("tee", "jacket_hood", "jumpsuit_sleeveless", "skirt_4_panels", "wb_pants_straight",
+         "skirt_2_panels")
+PAPER_CM_PER_TEXEL = 1.5  # the paper's s at 128²
+
+
+@pytest.fixture(scope="module")
+def dataset():
+    """The committed dataset (skips when it is absent or still empty)."""
+    from nsm_core.data import DatasetError, GarmentDataset
+
+    try:
+        ds = GarmentDataset(DATA)
+        recs = ds.records()
+    except DatasetError:
+        pytest.skip("data/garments is not there")
+    if not recs:
+        pytest.skip("data/garments has no accepted garment yet")
+    return ds
+
+
+def _garment(dataset, garment_type: str):
+    recs = dataset.records(types=[garment_type])
+    if not recs:
+        pytest.skip(f"no {garment_type} garment in data/garments yet")
+    return dataset.load(recs[0])
+
+
+def _gt_readout(g, res: int):
+    frames = load_frames()
+    baked = bake_garment(g.pattern, g.box, g.positions, res, frames, normals=False)
+    ro = readout(g.pattern, {s: m.position for s, m in baked.items()},
+                 {s: m.mask for s, m in baked.items()}, frames)
+    coarsest = max(frames[a.slot].cm_per_texel(res) for a in slots_of(g.pattern).values())
+    return ro, coarsest
+
+
+def _seam_gaps(ro) -> np.ndarray:
+    v = ro.mesh.vertices
+    return np.linalg.norm(v[ro.seam_pairs[:, 0]] - v[ro.seam_pairs[:, 1]], axis=1)
+
+
+@pytest.mark.parametrize("garment_type", TYPES)
+def test_readout_of_ground_truth_maps_reproduces_the_drape(dataset, garment_type):
+    g = _garment(dataset, garment_type)
+    ro, coarsest = _gt_readout(g, 128)
+    gt = g.box.to_trimesh(g.positions)
+    mesh = ro.mesh
+    assert np.isfinite(mesh.vertices).all()
+    assert ro.uv.shape == (len(mesh.vertices), 2) and np.isfinite(ro.uv).all()
+    assert np.ptp(ro.uv) > 10  # real pattern cm, not a placeholder
+    # Both ways to the surface (the point-cloud Chamfer has a ~0.3–0.45 cm sampling floor).
+    p2s = metrics.point_to_surface(mesh, gt)
+    back = metrics.point_to_surface(gt, mesh)
+    assert p2s < 1.0 and back < 1.0, (p2s, back)
+    assert metrics.chamfer(mesh, gt) < 1.0
+    # Stitched vertex pairs close up. A frame coarser than the paper's s (skirt_2's wide
+    # flared panels: 2 cm per texel at 128²) cannot follow the folds at the side seams
+    # within 0.5 cm (0.4–0.7 cm measured; 0.05 at 256²): allow half a texel there.
+    gaps = _seam_gaps(ro)
+    assert len(gaps) > 0
+    bound = 0.5 if coarsest <= PAPER_CM_PER_TEXEL else 0.5 * coarsest
+    assert np.median(gaps) <= bound, (np.median(gaps), coarsest)
+    # One consistently wound surface, manifold apart from its open boundaries.
+    assert mesh.is_winding_consistent
+    edges = np.sort(mesh.faces[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1)
+    _, uses = np.unique(edges, axis=0, return_counts=True)
+    assert uses.max() <= 2
+    assert len(mesh.split(only_watertight=False)) == 1  # the seam strips join every panel
+
+
+def test_seams_close_at_64_too(dataset):
+    g = _garment(dataset, "tee")
+    ro, _ = _gt_readout(g, 64)
+    # Was 1.3 cm when the maps were extended past their masks by the nearest value only.
+    assert np.median(_seam_gaps(ro)) < 0.5
+
+
+def test_first_order_extension_continues_a_linear_map_exactly():
+    res = 16
+    r, c = np.mgrid[0:res, 0:res].astype(np.float64)
+    linear = np.stack([2.0 * c + 1.0, -0.5 * r, 0.3 * c + 0.7 * r], axis=2)
+    mask = np.zeros((res, res), bool)
+    mask[4:12, 5:11] = True
+    ext = extend_first_order(np.where(mask[..., None], linear, 0.0), mask)
+    near = np.zeros_like(mask)
+    near[2:14, 3:13] = True  # within two texels of the mask
+    np.testing.assert_allclose(ext[near], linear[near], atol=1e-9)
+    np.testing.assert_array_equal(ext[mask], linear[mask])
+    assert np.isfinite(ext).all()
+
+
+def test_first_order_extension_of_a_one_texel_mask_is_the_nearest_value():
+    mask = np.zeros((8, 8), bool)
+    mask[3, 4] = True
+    m = np.zeros((8, 8, 3))
+    m[3, 4] = (1.0, 2.0, 3.0)
+    ext = extend_first_order(m, mask)
+    np.testing.assert_array_equal(ext.reshape(-1, 3), np.tile([1.0, 2.0, 3.0], (64, 1)))
