@@ -7,8 +7,8 @@ compared with the ground truth, the draped box mesh (`box.to_trimesh(positions)`
 panel ids and pattern UVs). All distances are in cm.
 
 - **Chamfer**: mean of the two directed point-to-surface distances (5000 surface samples
-  each way). `metrics.chamfer` (point cloud to point cloud, 20 000 samples each) is kept
-  as `chamfer_points`: it reads 0.3–0.45 cm even for two identical garments, because two
+  each way). `metrics.chamfer_points` (point cloud to point cloud, 20 000 samples each) is
+  reported as `chamfer_points`: it reads 0.3–0.45 cm even for two identical garments, because two
   independent samplings of one surface are that far apart, which would swamp the
   differences we want to see.
 - **P2S**: mean distance from points sampled on the prediction to the true surface.
@@ -104,7 +104,7 @@ def score_mesh(pred: trimesh.Trimesh, pred_panel: np.ndarray, pred_uv: np.ndarra
     back = metrics.point_to_surface(gt, pred, n, seed + 1)
     return {"chamfer": 0.5 * (p2s + back), "p2s": p2s,
             "mgle": metrics.mgle(pred, pred_panel, pred_uv, gt, gt_panel, gt_uv, seed=seed),
-            "chamfer_points": metrics.chamfer(pred, gt, seed=seed)}
+            "chamfer_points": metrics.chamfer_points(pred, gt, seed=seed)}
 
 
 def score_readout(ro: ReadoutMesh, gt: trimesh.Trimesh, gt_panel: np.ndarray,

@@ -21,8 +21,18 @@ def sample_surface(mesh: trimesh.Trimesh, n: int = N_SAMPLES, seed: int = 0) -> 
     return np.asarray(pts)
 
 
-def chamfer(a: trimesh.Trimesh, b: trimesh.Trimesh, n: int = N_SAMPLES, seed: int = 0) -> float:
-    """Symmetric Chamfer distance, cm: mean of the two directed mean nearest distances."""
+def chamfer(a: trimesh.Trimesh, b: trimesh.Trimesh, n: int = 5000, seed: int = 0) -> float:
+    """Symmetric Chamfer distance, cm: the mean of the two point-to-surface distances.
+
+    Surface-based, so two identical garments read 0 (point cloud to point cloud, as
+    `chamfer_points`, reads ~0.4 cm on them from the sampling alone).
+    """
+    return 0.5 * (point_to_surface(a, b, n, seed) + point_to_surface(b, a, n, seed + 1))
+
+
+def chamfer_points(a: trimesh.Trimesh, b: trimesh.Trimesh, n: int = N_SAMPLES, seed: int = 0
+                   ) -> float:
+    """Point-cloud Chamfer distance, cm: mean of the two directed mean nearest distances."""
     pa, pb = sample_surface(a, n, seed), sample_surface(b, n, seed + 1)
     da = cKDTree(pb).query(pa)[0]
     db = cKDTree(pa).query(pb)[0]

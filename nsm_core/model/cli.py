@@ -26,6 +26,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--w-int", type=float, default=1e-4)
     p.add_argument("--w-nor", type=float, default=1e-2)
     p.add_argument("--max-steps", type=int, default=None, help="cap steps per epoch (smoke runs)")
+    p.add_argument("--types", default="base",
+                   help="garment types to train on: base (default: the unseen combinations "
+                        "stay unseen), all, or a comma-separated list")
     p.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True,
                    help="continue from RUN/checkpoint.pt when there is one (default)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -45,6 +48,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     cfg = TrainConfig(data=args.data, out=args.out, res=args.res, epochs=args.epochs,
                       batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads,
                       frames=args.frames, resume=args.resume, max_steps=args.max_steps,
+                      types=(args.types if args.types in ("base", "all")
+                             else tuple(t.strip() for t in args.types.split(","))),
                       weights=LossWeights(args.w_rec, args.w_inn, args.w_int, args.w_nor))
     try:
         out = train(cfg, progress=not args.no_progress)

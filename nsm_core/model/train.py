@@ -74,12 +74,26 @@ class TrainConfig:
     resume: bool = True
     max_steps: int | None = None  # per epoch, for smoke runs
     grad_clip: float = 10.0
+    # Garment types to learn from; the default keeps the unseen combinations unseen, as
+    # the paper's evaluation needs (None: every type in the dataset).
+    types: str | tuple[str, ...] | None = "base"
 
     def to_dict(self) -> dict:
         """JSON-friendly dict (stored in the checkpoint)."""
         d = asdict(self)
         d["channels"] = list(self.channels)
         return d
+
+
+def _resolve_types(types: str | tuple[str, ...] | None) -> list[str] | None:
+    """'base' → the 12 base types, 'all'/None → every type, else the given names."""
+    from .. import templates
+
+    if types is None or types == "all":
+        return None
+    if types == "base":
+        return list(templates.BASE_TYPES)
+    return list(types)
 
 
 def _resolve_frames(cfg: TrainConfig, run: Path, patterns, resuming: bool
@@ -213,7 +227,8 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     run.mkdir(parents=True, exist_ok=True)
     reg = load_registry()
     data = GarmentDataset(cfg.data)
-    train_recs, test_recs = data.records("train"), data.records("test")
+    types = _resolve_types(cfg.types)
+    train_recs, test_recs = data.records("train", types), data.records("test", types)
     if not train_recs:
         raise ValueError(f"{cfg.data}: no accepted training garments")
 
@@ -221,7 +236,8 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     ck = _load_checkpoint(ck_path, cfg) if cfg.resume and ck_path.is_file() else None
 
     def train_patterns():
-        return (data.load(r, with_box=False).pattern for r in train_recs + test_recs)
+        # PCA sees the training split only: test outlines must be new to it.
+        return (data.load(r, with_box=False).pattern for r in train_recs)
 
     frames = _resolve_frames(cfg, run, train_patterns, ck is not None)
     ds_train = MapDataset(data, train_recs, cfg.res, frames, cfg.stitch_samples, reg)
