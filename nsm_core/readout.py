@@ -22,6 +22,7 @@ import triangle
 import trimesh
 from scipy import ndimage
 
+from .lru import LRU
 from .panels import slots_of
 from .pattern.geometry import edge_length, sample_edge
 from .pattern.model import EdgeRef, SewingPattern
@@ -52,6 +53,51 @@ def _texel_grid(res: int) -> tuple[np.ndarray, np.ndarray]:
     return np.mgrid[0:res, 0:res]
 
 
+@dataclass(frozen=True)
+class _Extension:
+    """Where each unmasked texel near a mask takes its value from (depends on the mask only)."""
+
+    ri: np.ndarray
+    ci: np.ndarray
+    band: tuple[np.ndarray, np.ndarray]
+    src: tuple[np.ndarray, np.ndarray]
+    right: np.ndarray
+    left: np.ndarray
+    down: np.ndarray
+    up: np.ndarray
+    offset: tuple[np.ndarray, np.ndarray]
+
+
+_PLANS: LRU[_Extension | None] = LRU(256)
+
+
+def _extension_plan(mask: np.ndarray) -> _Extension | None:
+    """The nearest-texel and slope stencils of `extend_first_order` for one mask (memoised:
+    the mask of an unchanged panel is the same from one edit to the next)."""
+    def compute() -> _Extension | None:
+        if mask.all() or not mask.any():
+            return None
+        res = mask.shape[0]
+        ri, ci = ndimage.distance_transform_edt(~mask, return_distances=False,
+                                                return_indices=True)
+        rows, cols = _texel_grid(res)
+        dr, dc = rows - ri, cols - ci
+        # Only the band that bilinear lookups inside an outline can reach: far out, a slope
+        # extrapolated from noisy decoder output would only add error.
+        band = (np.abs(dr) + np.abs(dc) <= 2 * EXTEND_REACH) & ~mask
+        br, bc = np.nonzero(band)
+        r, c = ri[br, bc], ci[br, bc]
+        right = np.minimum(c + 1, res - 1)
+        left = np.maximum(c - 1, 0)
+        down = np.minimum(r + 1, res - 1)
+        up = np.maximum(r - 1, 0)
+        return _Extension(ri, ci, (br, bc), (r, c), np.where(mask[r, right], right, c),
+                          np.where(mask[r, left], left, c), np.where(mask[down, c], down, r),
+                          np.where(mask[up, c], up, r), (dr[br, bc], dc[br, bc]))
+
+    return _PLANS.get((mask.shape, mask.tobytes()), compute)
+
+
 def extend_first_order(pos_map: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """(R, R, C) map whose unmasked texels near the mask take the nearest masked value plus
     its slope times the offset (further ones: the nearest value); masked texels unchanged.
@@ -59,29 +105,16 @@ def extend_first_order(pos_map: np.ndarray, mask: np.ndarray) -> np.ndarray:
     The slope at a masked texel is the central difference over its masked row / column
     neighbours (one-sided when only one is masked, 0 when none), in value per texel.
     """
-    if mask.all() or not mask.any():
+    plan = _extension_plan(mask)
+    if plan is None:
         return pos_map
-    res = mask.shape[0]
-    ri, ci = ndimage.distance_transform_edt(~mask, return_distances=False, return_indices=True)
-    out = pos_map[ri, ci]
-    rows, cols = _texel_grid(res)
-    dr, dc = rows - ri, cols - ci
-    # Only the band that bilinear lookups inside an outline can reach: far out, a slope
-    # extrapolated from noisy decoder output would only add error.
-    band = (np.abs(dr) + np.abs(dc) <= 2 * EXTEND_REACH) & ~mask
-    br, bc = np.nonzero(band)
-    r, c = ri[br, bc], ci[br, bc]
-    right = np.minimum(c + 1, res - 1)
-    right = np.where(mask[r, right], right, c)
-    left = np.maximum(c - 1, 0)
-    left = np.where(mask[r, left], left, c)
-    down = np.minimum(r + 1, res - 1)
-    down = np.where(mask[down, c], down, r)
-    up = np.maximum(r - 1, 0)
-    up = np.where(mask[up, c], up, r)
-    gx = (pos_map[r, right] - pos_map[r, left]) / np.maximum(right - left, 1)[:, None]
-    gy = (pos_map[down, c] - pos_map[up, c]) / np.maximum(down - up, 1)[:, None]
-    out[br, bc] += dc[br, bc, None] * gx + dr[br, bc, None] * gy
+    out = pos_map[plan.ri, plan.ci]
+    (br, bc), (r, c), (dr, dc) = plan.band, plan.src, plan.offset
+    gx = ((pos_map[r, plan.right] - pos_map[r, plan.left])
+          / np.maximum(plan.right - plan.left, 1)[:, None])
+    gy = ((pos_map[plan.down, c] - pos_map[plan.up, c])
+          / np.maximum(plan.down - plan.up, 1)[:, None])
+    out[br, bc] += dc[:, None] * gx + dr[:, None] * gy
     return out
 
 
@@ -149,6 +182,27 @@ def _panel_mesh(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.nd
     return verts, faces, edge_idx
 
 
+_PANELS: LRU[tuple] = LRU(256)
+
+
+def _prepared_panel(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.ndarray,
+                    counts: dict[EdgeRef, int], grid_step: int) -> tuple:
+    """The 2D part of a panel's readout — vertices, faces, edge samples, texel coords —
+    memoised on everything it depends on, so a drag re-triangulates one panel only."""
+    panel = pattern.panels[name]
+    n_edge = tuple(counts[EdgeRef(name, i)] for i in range(len(panel.edges)))
+
+    def compute() -> tuple:
+        mirrored = is_mirrored(panel)  # once per panel: it samples the whole outline
+        verts2, faces, edge_idx = _panel_mesh(pattern, name, frame, mask, counts, grid_step,
+                                              mirrored)
+        tex = frame.to_texel(_mirror(verts2, mirrored), mask.shape[0])
+        return verts2, faces, edge_idx, tex
+
+    key = (panel.geometry_key(), n_edge, frame, mask.shape, mask.tobytes(), grid_step)
+    return _PANELS.get(key, compute)
+
+
 def _strip(ia: np.ndarray, ib: np.ndarray) -> np.ndarray:
     """Triangles (2(n−1), 3) joining two equally long vertex index polylines.
 
@@ -190,11 +244,8 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
         if a is None or a.slot not in maps:
             continue
         frame = frames[a.slot]
-        # Once per panel: is_mirrored samples the whole outline.
-        mirrored = is_mirrored(pattern.panels[name])
-        verts2, faces, edge_idx = _panel_mesh(pattern, name, frame, masks[a.slot], counts,
-                                              grid_step, mirrored)
-        tex = frame.to_texel(_mirror(verts2, mirrored), res)
+        verts2, faces, edge_idx, tex = _prepared_panel(pattern, name, frame, masks[a.slot],
+                                                       counts, grid_step)
         ext = extend_first_order(np.asarray(maps[a.slot], dtype=np.float64), masks[a.slot])
         pos = lookup_positions(ext, tex)
         all_v.append(pos)
