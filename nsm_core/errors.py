@@ -52,6 +52,7 @@ class UnsupportedPanelError(NSMError):
             msg += f" ({reason})"
         super().__init__(msg)
         self.panels = list(panels)
+        self.reason = reason
 
 
 class ModelFileError(NSMError):

@@ -16,6 +16,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from .errors import ModelFileError, UnsupportedPanelError
+from .lru import LRU
 from .pattern.model import SewingPattern
 
 REGISTRY_PATH = Path(__file__).resolve().parents[1] / "assets" / "panel_groups.json"
@@ -146,14 +147,39 @@ def match_type(pattern: SewingPattern, reg: Registry | None = None) -> str | Non
     return None
 
 
+_SLOTS: LRU[dict | UnsupportedPanelError] = LRU(128)
+
+
 def slots_of(pattern: SewingPattern, reg: Registry | None = None) -> dict[str, SlotAssignment]:
     """Map every panel to its slot, or raise UnsupportedPanelError naming each panel that fits none.
+
+    Memoised on what the answer depends on (names, type, each panel's edge loop), since
+    every stage of the pipeline asks it for the same pattern.
+    """
+    reg = reg or load_registry()
+    key = (id(reg), pattern.name, pattern.garment_type,
+           tuple((n, tuple((e.start, e.end) for e in p.edges))
+                 for n, p in pattern.panels.items()))
+
+    def compute() -> dict | UnsupportedPanelError:
+        try:
+            return _slots_of(pattern, reg)
+        except UnsupportedPanelError as exc:
+            return exc
+
+    out = _SLOTS.get(key, compute)
+    if isinstance(out, UnsupportedPanelError):
+        raise UnsupportedPanelError(out.panels, out.reason) from None
+    return dict(out)
+
+
+def _slots_of(pattern: SewingPattern, reg: Registry) -> dict[str, SlotAssignment]:
+    """The uncached `slots_of`.
 
     A pattern of a known type maps through that type. Otherwise each panel is matched on
     its own (name and edge count as in some known type); a panel whose group is then
     incomplete is unsupported too, since PCA needs every slot of a group.
     """
-    reg = reg or load_registry()
     t = match_type(pattern, reg)
     if t is not None:
         return {p: SlotAssignment(p, d["slot"], reg.slots[d["slot"]].group,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..lru import LRU
 from ..panels import Registry, SlotAssignment, load_registry, slots_of
 from ..pattern.geometry import sample_edge
 from ..pattern.model import Panel, SewingPattern
@@ -53,12 +54,22 @@ def sample_run(panel: Panel, run: tuple[int, ...], m: int) -> np.ndarray:
     return out
 
 
+_SAMPLES: LRU[np.ndarray] = LRU(512)
+
+
 def slot_samples(panel: Panel, assignment: SlotAssignment, m: int) -> np.ndarray:
-    """(l, m, 2) cm samples of every slot edge of a panel, canonical layout (mirror undone)."""
-    pts = np.stack([sample_run(panel, run, m) for run in assignment.runs])
-    if is_mirrored(panel):
-        pts = pts * np.array([-1.0, 1.0])
-    return pts
+    """(l, m, 2) cm samples of every slot edge of a panel, canonical layout (mirror undone).
+
+    Memoised on the panel's shape: while one panel is dragged the others are not resampled.
+    """
+    def compute() -> np.ndarray:
+        pts = np.stack([sample_run(panel, run, m) for run in assignment.runs])
+        if is_mirrored(panel):
+            pts = pts * np.array([-1.0, 1.0])
+        pts.setflags(write=False)  # shared between callers
+        return pts
+
+    return _SAMPLES.get((panel.geometry_key(), assignment.runs, m), compute)
 
 
 def group_samples(pattern: SewingPattern, m: int, reg: Registry | None = None
