@@ -14,13 +14,12 @@ from PySide6.QtWidgets import QToolBar, QVBoxLayout, QWidget
 from pyvistaqt import QtInteractor
 
 from nsm_core.body import load_body
+from nsm_core.camera import camera_position
 from nsm_core.colors import panel_rgb
 from nsm_core.readout import ReadoutMesh
 
 BODY_COLOR = "#d9cfc7"
 SEAM_COLOR = "#202020"
-FOCAL = (0.0, 100.0, 0.0)  # cm: about hip height of the 170 cm body
-CAMERA_DISTANCE = 360.0  # cm
 _SEAM_JUMP = 3.0  # seam polyline breaks where consecutive samples are this × median apart
 
 
@@ -198,23 +197,21 @@ class Viewport(QWidget):
         self.plotter.render()
 
     # --- cameras -------------------------------------------------------------------------
-    def _look_from(self, direction: tuple[float, float, float]) -> None:
-        d = np.asarray(direction, dtype=float)
-        pos = np.asarray(FOCAL) + CAMERA_DISTANCE * d / np.linalg.norm(d)
-        self.plotter.camera_position = [tuple(pos), FOCAL, (0.0, 1.0, 0.0)]
+    def _look_from(self, view: str) -> None:
+        self.plotter.camera_position = camera_position(view)
         self.plotter.render()
 
     def view_front(self) -> None:
         """Camera in front of the body (it faces +z)."""
-        self._look_from((0.0, 0.15, 1.0))
+        self._look_from("front")
 
     def view_side(self) -> None:
         """Camera on the body's left (+x)."""
-        self._look_from((1.0, 0.15, 0.0))
+        self._look_from("side")
 
     def view_back(self) -> None:
         """Camera behind the body."""
-        self._look_from((0.0, 0.15, -1.0))
+        self._look_from("back")
 
     def screenshot(self, path: str) -> None:
         """Save a PNG of the 3D view."""

@@ -1,7 +1,9 @@
 """Off-screen renders (pyvista through EGL, no X needed): the body, draped garments.
 
 `python -m tools.render body` rewrites docs/body.png from the committed body assets;
-`python -m tools.render dataset --data DIR` draws the dataset contact sheet.
+`python -m tools.render dataset --data DIR` draws the dataset contact sheet;
+`python -m tools.render garment --id tee_00003` renders one garment's 256² front view with
+the app's front camera (the renders single-view reconstruction trains on, made on demand).
 """
 
 from __future__ import annotations
@@ -53,7 +55,8 @@ def render_body(display: trimesh.Trimesh, collision: trimesh.Trimesh, path: Path
 def main() -> None:
     """Command line: `python -m tools.render body`."""
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=["body", "dataset"])
+    ap.add_argument("what", choices=["body", "dataset", "garment"])
+    ap.add_argument("--id", help="garment id for 'garment', e.g. tee_00003")
     ap.add_argument("--data", type=Path, default=REPO / "data" / "garments",
                     help="dataset folder (for 'dataset')")
     ap.add_argument("--per-type", type=int, default=2)
@@ -64,6 +67,16 @@ def main() -> None:
 
         out = args.out or REPO / "docs" / "body.png"
         render_body(load_body("display"), load_body("collision"), out)
+    elif args.what == "garment":
+        from nsm_core.body import load_body
+        from nsm_core.data import GarmentDataset
+
+        ds = GarmentDataset(args.data)
+        rec = next((r for r in ds.records() if r.id == args.id), None)
+        if rec is None:
+            raise SystemExit(f"no accepted garment '{args.id}' in {args.data}")
+        out = args.out or Path(f"{args.id}_front.png")
+        render_front(ds.load(rec), load_body("display"), path=out)
     else:
         out = args.out or REPO / "docs" / "dataset_contact_sheet.png"
         dataset_contact_sheet(args.data, out, args.per_type)
@@ -104,6 +117,29 @@ def render_on_body(meshes: list[tuple[trimesh.Trimesh, np.ndarray]], body: trime
         plotter.camera.parallel_scale = scale or 0.55 * float(hi[1] - lo[1])
     img = plotter.screenshot(str(path) if path else None, return_img=True)
     plotter.close()
+    return img
+
+
+def render_front(garment, body: trimesh.Trimesh, size: int = 256, path: Path | None = None
+                 ) -> np.ndarray:
+    """(size, size, 3) uint8 front view of a dataset garment on the body, with the app's
+    front camera (perspective, nsm_core.camera)."""
+    import pyvista as pv
+
+    from nsm_core.camera import VIEW_ANGLE, camera_position
+    from nsm_core.colors import panel_rgb
+
+    pl = pv.Plotter(off_screen=True, window_size=(size, size))
+    pl.set_background("white")
+    pl.add_mesh(_pv_mesh(body), color="#d9c6b0", smooth_shading=True)
+    gm = _pv_mesh(garment.box.to_trimesh(garment.positions))
+    gm.cell_data["rgb"] = (np.array([panel_rgb(int(p)) for p in garment.box.face_panel])
+                           * 255).astype(np.uint8)
+    pl.add_mesh(gm, scalars="rgb", rgb=True)
+    pl.camera_position = camera_position("front")
+    pl.camera.view_angle = VIEW_ANGLE
+    img = pl.screenshot(str(path) if path else None, return_img=True)
+    pl.close()
     return img
 
 
