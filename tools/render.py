@@ -143,8 +143,10 @@ def render_front(garment, body: trimesh.Trimesh, size: int = 256, path: Path | N
     return img
 
 
-def dataset_contact_sheet(root: Path, out: Path, per_type: int = 2, size: int = 256) -> None:
-    """Front and side renders of `per_type` garments of every type: one PNG grid."""
+def dataset_contact_sheet(root: Path, out: Path, per_type: int = 2, size: int = 256,
+                          columns: int = 2) -> None:
+    """Front and side renders of `per_type` garments of every type: one PNG grid with
+    `columns` types side by side."""
     from PIL import Image, ImageDraw
 
     from nsm_core.body import load_body
@@ -167,10 +169,12 @@ def dataset_contact_sheet(root: Path, out: Path, per_type: int = 2, size: int = 
             row.append(im)
         tiles.append(row)
     w = 2 * size * per_type
-    sheet = Image.new("RGB", (w, size * len(tiles)), "white")
-    for r, row in enumerate(tiles):
+    rows = -(-len(tiles) // columns)
+    sheet = Image.new("RGB", (w * columns, size * rows), "white")
+    for k, row in enumerate(tiles):
+        r, col = divmod(k, columns)
         for c, im in enumerate(row):
-            sheet.paste(im, (c * 2 * size, r * size))
+            sheet.paste(im, (col * w + c * 2 * size, r * size))
     out.parent.mkdir(parents=True, exist_ok=True)
     sheet.save(out)
 
