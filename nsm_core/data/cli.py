@@ -29,17 +29,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _resolve_types(spec: str) -> list[str]:
-    from .. import templates
+    from ..templates import TemplateError, resolve_types
 
-    sets = {"base": templates.BASE_TYPES, "unseen": templates.UNSEEN_TYPES,
-            "all": templates.TEMPLATE_TYPES}
-    if spec in sets:
-        return list(sets[spec])
-    types = [t.strip() for t in spec.split(",") if t.strip()]
-    bad = [t for t in types if t not in templates.TEMPLATE_TYPES]
-    if bad:
-        raise SystemExit(f"nsm dataset build: unknown type(s) {', '.join(bad)}")
-    return types
+    try:
+        return resolve_types(spec)
+    except TemplateError as exc:
+        raise SystemExit(f"nsm dataset build: {exc}") from None
 
 
 def cmd_build(args: argparse.Namespace) -> int:

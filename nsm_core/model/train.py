@@ -86,14 +86,12 @@ class TrainConfig:
 
 
 def _resolve_types(types: str | tuple[str, ...] | None) -> list[str] | None:
-    """'base' → the 12 base types, 'all'/None → every type, else the given names."""
-    from .. import templates
+    """Types to train on; None (every type in the dataset) for 'all' or None."""
+    from ..templates import resolve_types
 
     if types is None or types == "all":
         return None
-    if types == "base":
-        return list(templates.BASE_TYPES)
-    return list(types)
+    return resolve_types(types) if isinstance(types, str) else list(types)
 
 
 def _resolve_frames(cfg: TrainConfig, run: Path, patterns, resuming: bool

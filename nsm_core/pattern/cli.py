@@ -39,16 +39,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _types_for(name: str) -> list[str]:
-    from .. import templates
+    from ..templates import TemplateError, resolve_types
 
-    sets = {"base": templates.BASE_TYPES, "unseen": templates.UNSEEN_TYPES,
-            "all": templates.TEMPLATE_TYPES}
-    if name in sets:
-        return list(sets[name])
-    if name not in templates.TEMPLATE_TYPES:
-        raise SystemExit(f"nsm pattern sample: unknown type '{name}'; choose from "
-                         + ", ".join(templates.TEMPLATE_TYPES) + ", base, unseen, all")
-    return [name]
+    try:
+        return resolve_types(name)
+    except TemplateError as exc:
+        raise SystemExit(f"nsm pattern sample: {exc}") from None
 
 
 def cmd_sample(args: argparse.Namespace) -> int:

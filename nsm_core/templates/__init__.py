@@ -40,11 +40,27 @@ _RANGE_SLACK = 1e-9
 
 __all__ = ["TEMPLATE_TYPES", "BASE_TYPES", "UNSEEN_TYPES", "TemplateError", "param_space",
            "param_doc", "build", "default_pattern", "sample", "rejection_reason",
-           "MIN_PANEL_THICKNESS"]
+           "MIN_PANEL_THICKNESS", "TYPE_SETS", "resolve_types"]
 
 
 class TemplateError(NSMError, ValueError):
     """Unknown template type or parameter, a value out of range, or no valid sample."""
+
+
+TYPE_SETS: dict[str, tuple[str, ...]] = {"base": BASE_TYPES, "unseen": UNSEEN_TYPES,
+                                         "all": TEMPLATE_TYPES}
+
+
+def resolve_types(spec: str) -> list[str]:
+    """Template types named by 'base', 'unseen', 'all', or a comma-separated list."""
+    if spec in TYPE_SETS:
+        return list(TYPE_SETS[spec])
+    types = [t.strip() for t in spec.split(",") if t.strip()]
+    bad = [t for t in types if t not in TEMPLATE_TYPES]
+    if bad or not types:
+        raise TemplateError(f"unknown type(s) {', '.join(bad) or repr(spec)}; choose from "
+                            + ", ".join(TEMPLATE_TYPES) + ", or base, unseen, all")
+    return types
 
 
 def _type(garment_type: str):

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..lru import LRU
 from ..panels import slots_of
 from ..pattern.geometry import panel_outline
-from ..lru import LRU
 from ..pattern.model import Panel, SewingPattern
 from .frames import SlotFrame, load_frames, panel_points_in_frame
 from .maps import bake_panel_maps, rasterize_mask

@@ -98,17 +98,9 @@ def tiny_model() -> GarmentModel:
 
 
 @pytest.fixture(scope="module")
-def dataset_split():
+def dataset_split(committed_dataset):
     """(dataset, split, three types) from data/garments; skips when it is absent or empty."""
-    from nsm_core.data import DatasetError, GarmentDataset
-
-    try:
-        ds = GarmentDataset(DATA)
-        recs = ds.records()
-    except DatasetError:
-        pytest.skip("data/garments is not there")
-    if not recs:
-        pytest.skip("data/garments has no accepted garment yet")
+    ds = committed_dataset
     split = "test" if ds.records("test") else "train"
     types = sorted({r.type for r in ds.records(split)})[:3]
     return ds, split, types

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -12,7 +10,6 @@ from nsm_core.panels import slots_of
 from nsm_core.readout import extend_first_order, readout
 from nsm_core.uv import bake_garment, load_frames
 
-DATA = Path(__file__).resolve().parents[2] / "data" / "garments"
 # One type per body region and seam layout; skirt_2_panels has the coarsest frame.
 TYPES = ("tee", "jacket_hood", "jumpsuit_sleeveless", "skirt_4_panels", "wb_pants_straight",
          "skirt_2_panels")
@@ -20,18 +17,9 @@ PAPER_CM_PER_TEXEL = 1.5  # the paper's s at 128²
 
 
 @pytest.fixture(scope="module")
-def dataset():
+def dataset(committed_dataset):
     """The committed dataset (skips when it is absent or still empty)."""
-    from nsm_core.data import DatasetError, GarmentDataset
-
-    try:
-        ds = GarmentDataset(DATA)
-        recs = ds.records()
-    except DatasetError:
-        pytest.skip("data/garments is not there")
-    if not recs:
-        pytest.skip("data/garments has no accepted garment yet")
-    return ds
+    return committed_dataset
 
 
 def _garment(dataset, garment_type: str):
