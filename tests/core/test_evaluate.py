@@ -22,7 +22,6 @@ from nsm_core.pipeline import GarmentModel
 from nsm_core.uv import load_frames, panel_points_in_frame
 from nsm_core.uv.frames import save_frames
 
-DATA = Path(__file__).resolve().parents[2] / "data" / "garments"
 ROWS = list(ev.CATEGORIES) + [ev.ALL_ROW, ev.UNSEEN_ROW]
 
 
