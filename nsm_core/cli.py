@@ -11,6 +11,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="nsm", description="NSM Studio command line")
     sub = parser.add_subparsers(dest="command", required=True)
     from .data import cli as data_cli
+    from . import export_cli
     from .drape import cli as drape_cli
     from .model import cli as model_cli
     from .model import eval_cli
@@ -20,6 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     drape_cli.add_commands(sub)
     data_cli.add_commands(sub)
     model_cli.add_commands(sub)
+    export_cli.add_commands(sub)
     eval_cli.add_commands(sub)
     return parser
 
