@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from ..cli import parse_types
+
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register `nsm dataset ...`."""
@@ -28,22 +30,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     i.set_defaults(func=cmd_info)
 
 
-def _resolve_types(spec: str) -> list[str]:
-    from ..templates import TemplateError, resolve_types
-
-    try:
-        return resolve_types(spec)
-    except TemplateError as exc:
-        raise SystemExit(f"nsm dataset build: {exc}") from None
-
-
 def cmd_build(args: argparse.Namespace) -> int:
     """Run the build with a tqdm bar (ETA, accepted/rejected counts)."""
     from tqdm import tqdm
 
     from .builder import BuildPlan, run_build
 
-    plan = BuildPlan(Path(args.out), _resolve_types(args.types), args.per_type, args.seed,
+    plan = BuildPlan(Path(args.out), parse_types(args.types, "nsm dataset build"),
+                     args.per_type, args.seed,
                      args.workers, args.edge_length, args.sim_seconds, args.shard_size)
     bar = tqdm(total=plan.per_type * len(plan.types), desc="dataset", unit="garment")
 

@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from ..cli import parse_types
 from ..errors import PatternError, UnsupportedPanelError
 from .geometry import edge_length
 from .io import load_pattern, save_pattern
@@ -38,15 +39,6 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     i.set_defaults(func=cmd_info)
 
 
-def _types_for(name: str) -> list[str]:
-    from ..templates import TemplateError, resolve_types
-
-    try:
-        return resolve_types(name)
-    except TemplateError as exc:
-        raise SystemExit(f"nsm pattern sample: {exc}") from None
-
-
 def cmd_sample(args: argparse.Namespace) -> int:
     """Sample `--n` garments per type with a seeded generator; write JSON (+ SVG)."""
     import numpy as np
@@ -54,7 +46,7 @@ def cmd_sample(args: argparse.Namespace) -> int:
 
     from .. import templates
 
-    types = _types_for(args.type)
+    types = parse_types(args.type, "nsm pattern sample")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(args.seed)
