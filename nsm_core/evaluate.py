@@ -14,7 +14,9 @@ panel ids and pattern UVs). All distances are in cm.
 - **P2S**: mean distance from points sampled on the prediction to the true surface.
 - **MGLE**: `metrics.mgle`, 20 corresponding points (same panel, nearest pattern point).
 - **Readout checks**: seam closure (distance between the two vertices of every stitched
-  pair), vertices with NaN coordinates, and whether per-vertex pattern UVs are present.
+  pair), the same before the readout closed the seams (`seam_raw_*`: how far apart the
+  decoder's maps put the two sides), vertices with NaN coordinates, and whether
+  per-vertex pattern UVs are present.
 
 Categories group our 19 types as the paper's dataset does: every `tee*` is a t-shirt,
 `wb_dress*` a dress, `skirt_waistband` a skirt, `wb_jumpsuit*` a jumpsuit, `wb_pants*`
@@ -89,6 +91,11 @@ def seam_gaps(ro: ReadoutMesh) -> np.ndarray:
     return np.linalg.norm(v[ro.seam_pairs[:, 0]] - v[ro.seam_pairs[:, 1]], axis=1)
 
 
+def raw_seam_gaps(ro: ReadoutMesh) -> np.ndarray:
+    """(K,) cm: each stitched pair's distance before the readout closed the seams."""
+    return ro.raw_seam_gaps if ro.raw_seam_gaps is not None else seam_gaps(ro)
+
+
 def uv_present(ro: ReadoutMesh) -> bool:
     """True when every vertex carries a finite pattern UV (V, 2) and they are not all equal."""
     uv = None if ro.uv is None else np.asarray(ro.uv)
@@ -134,6 +141,7 @@ class GarmentScore:
     type: str
     scores: dict[str, dict] = field(default_factory=dict)
     gaps: dict[str, np.ndarray] = field(default_factory=dict)
+    raw_gaps: dict[str, np.ndarray] = field(default_factory=dict)
     mask_iou: float | None = None
     readout_ms: dict[str, float] = field(default_factory=dict)
     error: str | None = None
@@ -168,6 +176,7 @@ def evaluate_garment(model, garment, sources: Sequence[str] = MASK_SOURCES,
                 r = model.mesh(garment.pattern, masks=src)
                 res.scores[src], res.gaps[src] = score_readout(r.readout, gt, box.panel_id,
                                                                box.uv, seed)
+                res.raw_gaps[src] = raw_seam_gaps(r.readout)
                 res.readout_ms[src] = r.timings["readout_ms"]
             iou = mask_agreement(garment.pattern, model.encoder, model.res, model.frames)
             res.mask_iou = float(np.mean(list(iou.values()))) if iou else None
@@ -179,6 +188,7 @@ def evaluate_garment(model, garment, sources: Sequence[str] = MASK_SOURCES,
             key = f"oracle@{int(R)}"
             res.readout_ms[key] = (time.perf_counter() - t0) * 1e3
             res.scores[key], res.gaps[key] = score_readout(ro, gt, box.panel_id, box.uv, seed)
+            res.raw_gaps[key] = raw_seam_gaps(ro)
     except Exception as exc:  # noqa: BLE001 — one bad garment must not end the table
         res.error = f"{type(exc).__name__}: {exc}"
     return res
@@ -200,6 +210,10 @@ def aggregate(scores: list[GarmentScore], source: str) -> dict:
     gaps = np.concatenate([s.gaps[source] for s in have]) if have else np.zeros(0)
     out["seam_median"] = float(np.median(gaps)) if len(gaps) else None
     out["seam_p95"] = float(np.percentile(gaps, 95)) if len(gaps) else None
+    raw = [s.raw_gaps.get(source, s.gaps[source]) for s in have]
+    raw = np.concatenate(raw) if raw else np.zeros(0)
+    out["seam_raw_median"] = float(np.median(raw)) if len(raw) else None
+    out["seam_raw_p95"] = float(np.percentile(raw, 95)) if len(raw) else None
     out["nan_vertices"] = int(sum(s.scores[source]["nan_vertices"] for s in have))
     out["uv_present"] = bool(have) and all(s.scores[source]["uv_present"] for s in have)
     ms = [s.readout_ms[source] for s in have if source in s.readout_ms]
@@ -227,6 +241,8 @@ def build_report(scores: list[GarmentScore], sources: Sequence[str]) -> dict:
     for src in sources:
         a = aggregate(ok, src)
         overall[src] = {"seam_median": a["seam_median"], "seam_p95": a["seam_p95"],
+                        "seam_raw_median": a["seam_raw_median"],
+                        "seam_raw_p95": a["seam_raw_p95"],
                         "nan_vertices": a["nan_vertices"], "uv_present": a["uv_present"],
                         "readout_ms_median": a["readout_ms_median"]}
     return {"rows": rows, "unseen_by_category": unseen, "readout": overall,
@@ -329,10 +345,11 @@ def format_table(report: dict, title: str = "") -> str:
             line += " | " + _f(row["mask_iou"], 6)
         lines.append(line)
     lines.append("")
-    lines.append("readout (all scored garments): seam closure median / p95 cm, NaN vertices, "
-                 "pattern UVs, readout ms (median)")
+    lines.append("readout (all scored garments): seam closure median / p95 cm (before the "
+                 "readout closed them), NaN vertices, pattern UVs, readout ms (median)")
     for src, a in report["readout"].items():
-        lines.append(f"  {src:<12} {_f(a['seam_median'], 6)} / {_f(a['seam_p95'], 6)}   "
+        lines.append(f"  {src:<12} {_f(a['seam_median'], 6)} / {_f(a['seam_p95'], 6)} "
+                     f"({_f(a.get('seam_raw_median'), 0)} / {_f(a.get('seam_raw_p95'), 0)})   "
                      f"NaN {a['nan_vertices']}   UVs {'yes' if a['uv_present'] else 'NO'}   "
                      f"{_f(a['readout_ms_median'], 6, 1)} ms")
     if report.get("unseen_by_category"):
@@ -419,21 +436,22 @@ def format_ablation(ab: dict) -> str:
     lines = [f"Table 4 (loss ablation): each model trained only {ab['epochs']} epoch(s) at "
              f"{ab['res']}²{steps} — a short schedule, not the paper's; compare rows, not "
              f"absolute values with the paper",
-             f"{'losses':<16} | {'Chamfer':>7} {'P2S':>7} {'MGLE':>7} | {'seam med':>8} "
+             f"{'losses':<16} | {'Chamfer':>7} {'P2S':>7} {'MGLE':>7} | {'raw seam':>8} "
              f"{'p95':>6} | {'unseen Ch.':>10}"]
     lines.append("-" * len(lines[-1]))
     for label, rep in ab["rows"].items():
         a = rep["rows"][ALL_ROW]["pattern"]
         u = rep["rows"][UNSEEN_ROW]["pattern"]
         lines.append(f"{label:<16} | {_f(a['chamfer'])} {_f(a['p2s'])} {_f(a['mgle'])} | "
-                     f"{_f(a['seam_median'], 8)} {_f(a['seam_p95'], 6)} | "
+                     f"{_f(a.get('seam_raw_median'), 8)} {_f(a.get('seam_raw_p95'), 6)} | "
                      f"{_f(u['chamfer'], 10)}")
-    lines.append("All row (base types), pattern masks, test split; distances in cm")
+    lines.append("All row (base types), pattern masks, test split; distances in cm; raw seam: "
+                 "stitched-pair gap median before the readout closes seams (after: 0)")
     return "\n".join(lines)
 
 
 __all__ = ["CATEGORIES", "ALL_ROW", "UNSEEN_ROW", "MASK_SOURCES", "category_of",
-           "category_types", "row_types", "seam_gaps", "uv_present", "score_mesh",
+           "category_types", "row_types", "seam_gaps", "raw_seam_gaps", "uv_present", "score_mesh",
            "score_readout", "GarmentScore", "evaluate_garment", "aggregate", "build_report",
            "select_records", "evaluate", "format_table", "ablation_rows", "training_finished",
            "run_ablation", "format_ablation"]

@@ -47,13 +47,25 @@ def point_to_surface(pred: trimesh.Trimesh, gt: trimesh.Trimesh, n: int = 5000,
     return float(np.mean(dist))
 
 
+def welded(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(vertices, faces, old → new vertex index): coincident vertices (a closed seam's two
+    sides) merged and the zero-width faces between them dropped, so geodesics cross seams."""
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    _, first, inverse = np.unique(np.round(v, 6), axis=0, return_index=True,
+                                  return_inverse=True)
+    f = inverse.reshape(-1)[np.asarray(mesh.faces, dtype=np.int64)]
+    keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
+    return v[first], f[keep], inverse.reshape(-1)
+
+
 def _geodesics(mesh: trimesh.Trimesh, sources: np.ndarray) -> np.ndarray:
     """(K, K) heat-method geodesic distances between source vertices, cm."""
     import potpourri3d as pp3d
 
-    solver = pp3d.MeshHeatMethodDistanceSolver(np.asarray(mesh.vertices, dtype=np.float64),
-                                               np.asarray(mesh.faces, dtype=np.int64))
-    d = np.stack([solver.compute_distance(int(s))[sources] for s in sources])
+    v, f, new = welded(mesh)
+    solver = pp3d.MeshHeatMethodDistanceSolver(v, f)
+    src = new[np.asarray(sources)]
+    d = np.stack([solver.compute_distance(int(s))[src] for s in src])
     return 0.5 * (d + d.T)  # the heat method is not exactly symmetric
 
 

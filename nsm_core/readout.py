@@ -6,6 +6,13 @@ triangulation joins them in 2D, and every vertex takes its 3D position by biline
 lookup in the panel's map. Seam strips then join the samples of every stitched pair,
 so the garment is one connected mesh with no gaps.
 
+Seam closure: the decoder predicts each panel's map on its own, so the two sides of a
+stitch disagree by about a centimetre (they read out to within 0.1 cm from ground-truth
+maps). The readout then moves every group of stitched vertices to its mean position and
+carries that displacement into each panel with a Gaussian falloff over the 2D pattern
+distance to the seam (SEAM_BLEND_CM), so seams close without a crease. The gaps before
+closing stay on the result (`raw_seam_gaps`): they are the decoder's own seam error.
+
 Outline samples sit up to a texel beyond the last masked texel centre, so the map is
 extended past its mask to first order (nearest masked value + its finite-difference
 slope): with the nearest value alone, every outline vertex was pulled about half a texel
@@ -21,6 +28,8 @@ import numpy as np
 import triangle
 import trimesh
 from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from .lru import LRU
 from .panels import slots_of
@@ -31,13 +40,15 @@ from .uv.maps import lookup_positions
 
 MIN_EDGE_SAMPLES = 3
 EXTEND_REACH = 3  # texels (L1 distance / 2): how far past the mask the slope is used
+SEAM_BLEND_CM = 4.0  # σ of the falloff that carries seam closure into a panel
 
 
 @dataclass
 class ReadoutMesh:
     """The read-out garment: `mesh` (trimesh, cm) plus per-vertex `panel_id` (V,),
     `slot_id` (V,) (index into registry slot order), `uv` (V, 2) panel-local pattern cm,
-    and `seam_pairs` (K, 2) vertex index pairs that a stitch joins."""
+    `seam_pairs` (K, 2) vertex index pairs that a stitch joins, and `raw_seam_gaps` (K,)
+    cm: each pair's distance before seam closure (None when it was not closed)."""
 
     mesh: trimesh.Trimesh
     panel_id: np.ndarray
@@ -45,6 +56,7 @@ class ReadoutMesh:
     uv: np.ndarray
     seam_pairs: np.ndarray
     panel_names: list[str]
+    raw_seam_gaps: np.ndarray | None = None
 
 
 @lru_cache(maxsize=8)
@@ -175,7 +187,8 @@ def _panel_mesh(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.nd
     faces = t["triangles"].astype(np.int64)
     # Wind faces like the panel loop (outward normals for CCW-from-outside loops).
     v = verts[faces]
-    area = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    e1, e2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
+    area = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     ccw = np.sum(bnd[:, 0] * np.roll(bnd[:, 1], -1) - np.roll(bnd[:, 0], -1) * bnd[:, 1]) > 0
     flip = (area < 0) if ccw else (area > 0)
     faces[flip] = faces[flip][:, ::-1]
@@ -185,10 +198,39 @@ def _panel_mesh(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.nd
 _PANELS: LRU[tuple] = LRU(256)
 
 
+@dataclass(frozen=True)
+class _SeamBlend:
+    """How seam closure reaches into one panel: its stitched boundary vertices `seam`,
+    the vertices `rows` near them, and weights (len(rows), len(seam)) (panel-local ids)."""
+
+    seam: np.ndarray
+    rows: np.ndarray
+    weights: np.ndarray
+
+
+def _seam_blend(verts2: np.ndarray, edge_idx: list[np.ndarray], stitched: tuple[int, ...],
+                sigma: float = SEAM_BLEND_CM) -> _SeamBlend:
+    """Normalised Gaussian weights over the 2D distance (cm) to the stitched vertices, times
+    a falloff in the distance to the nearest one: 1 at the seam, 0 far inside the panel."""
+    if not stitched:
+        empty = np.zeros(0, dtype=np.int64)
+        return _SeamBlend(empty, empty, np.zeros((0, 0)))
+    seam = np.unique(np.concatenate([edge_idx[i] for i in stitched]))
+    others = np.setdiff1d(np.arange(len(verts2)), seam)
+    d2 = ((verts2[others, None, :] - verts2[None, seam, :]) ** 2).sum(-1)
+    dmin2 = d2.min(axis=1) if len(seam) else np.full(len(others), np.inf)
+    near = dmin2 < (3.0 * sigma) ** 2
+    g = np.exp(-(d2[near] - dmin2[near, None]) / (2 * sigma ** 2))  # shifted: no underflow
+    w = g / g.sum(axis=1, keepdims=True) * np.exp(-dmin2[near] / (2 * sigma ** 2))[:, None]
+    return _SeamBlend(seam, others[near], w)
+
+
 def _prepared_panel(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.ndarray,
-                    counts: dict[EdgeRef, int], grid_step: int) -> tuple:
-    """The 2D part of a panel's readout — vertices, faces, edge samples, texel coords —
-    memoised on everything it depends on, so a drag re-triangulates one panel only."""
+                    counts: dict[EdgeRef, int], grid_step: int, stitched: tuple[int, ...]
+                    ) -> tuple:
+    """The 2D part of a panel's readout — vertices, faces, edge samples, texel coords, seam
+    blend of its `stitched` edges — memoised on everything it depends on, so a drag
+    re-triangulates one panel only."""
     panel = pattern.panels[name]
     n_edge = tuple(counts[EdgeRef(name, i)] for i in range(len(panel.edges)))
 
@@ -197,10 +239,33 @@ def _prepared_panel(pattern: SewingPattern, name: str, frame: SlotFrame, mask: n
         verts2, faces, edge_idx = _panel_mesh(pattern, name, frame, mask, counts, grid_step,
                                               mirrored)
         tex = frame.to_texel(_mirror(verts2, mirrored), mask.shape[0])
-        return verts2, faces, edge_idx, tex
+        return verts2, faces, edge_idx, tex, _seam_blend(verts2, edge_idx, stitched)
 
-    key = (panel.geometry_key(), n_edge, frame, mask.shape, mask.tobytes(), grid_step)
+    key = (panel.geometry_key(), n_edge, frame, mask.shape, mask.tobytes(), grid_step,
+           stitched)
     return _PANELS.get(key, compute)
+
+
+def close_seams(vertices: np.ndarray, pairs: np.ndarray,
+                blends: list[tuple[int, _SeamBlend]]) -> np.ndarray:
+    """Vertices (V, 3) with every group of stitched vertices (joined through `pairs`
+    (K, 2)) at its mean and the moves carried into each panel by its (offset, blend)."""
+    n = len(vertices)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    on_seam = np.unique(pairs)
+    lab = label[on_seam]
+    sums = np.zeros((n, 3))
+    np.add.at(sums, lab, vertices[on_seam])
+    target = sums[lab] / np.bincount(lab, minlength=n)[lab, None]
+    move = np.zeros_like(vertices)
+    move[on_seam] = target - vertices[on_seam]
+    out = vertices.copy()
+    for offset, b in blends:
+        if len(b.rows):
+            out[offset + b.rows] += b.weights @ move[offset + b.seam]
+    out[on_seam] = target
+    return out
 
 
 def _strip(ia: np.ndarray, ib: np.ndarray) -> np.ndarray:
@@ -219,11 +284,12 @@ def _strip(ia: np.ndarray, ib: np.ndarray) -> np.ndarray:
 
 def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str, np.ndarray],
             frames: dict[str, SlotFrame] | None = None, spacing: float | None = None,
-            grid_step: int = 1) -> ReadoutMesh:
+            grid_step: int = 1, close: bool = True) -> ReadoutMesh:
     """One mesh (cm) from per-slot position maps (R, R, 3) and masks (R, R) of a pattern.
 
     `spacing` (cm) sets boundary sampling (default: one texel of the coarsest slot frame).
-    Panels without a map are left out (with their seams).
+    Panels without a map are left out (with their seams). `close` closes the seams (module
+    docstring); without it the seam strips keep the width the maps give them.
     """
     from .panels import load_registry
 
@@ -236,16 +302,24 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
         spacing = max(frames[a.slot].cm_per_texel(res) for a in assign.values())
     counts = _edge_counts(pattern, spacing)
     names = list(pattern.panels)
-    all_v, all_f, pid, sid, uvs = [], [], [], [], []
+    present = {n for n in names if n in assign and assign[n].slot in maps}
+    stitched: dict[str, set[int]] = {n: set() for n in names}
+    for s in pattern.stitches:
+        if s.a.panel in present and s.b.panel in present:
+            stitched[s.a.panel].add(s.a.edge)
+            stitched[s.b.panel].add(s.b.edge)
+    all_v, all_f, pid, sid, uvs, blends = [], [], [], [], [], []
     edge_vertices: dict[EdgeRef, np.ndarray] = {}
     offset = 0
     for name in names:
-        a = assign.get(name)
-        if a is None or a.slot not in maps:
+        if name not in present:
             continue
+        a = assign[name]
         frame = frames[a.slot]
-        verts2, faces, edge_idx, tex = _prepared_panel(pattern, name, frame, masks[a.slot],
-                                                       counts, grid_step)
+        verts2, faces, edge_idx, tex, blend = _prepared_panel(
+            pattern, name, frame, masks[a.slot], counts, grid_step,
+            tuple(sorted(stitched[name])))
+        blends.append((offset, blend))
         ext = extend_first_order(np.asarray(maps[a.slot], dtype=np.float64), masks[a.slot])
         pos = lookup_positions(ext, tex)
         all_v.append(pos)
@@ -270,7 +344,12 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
             ib = ib[::-1]
         seam_faces.append(_strip(ia, ib))
         pairs.append(np.stack([ia, ib], 1))
+    P = np.concatenate(pairs) if pairs else np.zeros((0, 2), np.int64)
+    raw_gaps = None
+    if close and len(P):
+        raw_gaps = np.linalg.norm(V[P[:, 0]] - V[P[:, 1]], axis=1)
+        V = close_seams(V, P, blends)
     F = np.concatenate(all_f + seam_faces)
     mesh = trimesh.Trimesh(vertices=V, faces=F, process=False)
     return ReadoutMesh(mesh, np.concatenate(pid), np.concatenate(sid), np.concatenate(uvs),
-                       np.concatenate(pairs) if pairs else np.zeros((0, 2), np.int64), names)
+                       P, names, raw_gaps)

@@ -157,7 +157,8 @@ def test_cli_json_contract(tiny_model, dataset_split, tmp_path, capsys):
     _check_table(report, ["pattern", "pca", "oracle@32"])
     assert report["res"] == 32 and report["model"] == str(run)
     assert set(report["readout"]) == {"pattern", "pca", "oracle@32"}
-    assert set(report["readout"]["pattern"]) == {"seam_median", "seam_p95", "nan_vertices",
+    assert set(report["readout"]["pattern"]) == {"seam_median", "seam_p95", "seam_raw_median",
+                                                 "seam_raw_p95", "nan_vertices",
                                                  "uv_present", "readout_ms_median"}
     g = report["garments"][0]
     assert set(g) >= {"id", "type", "category", "unseen", "mask_iou", "pattern", "pca",

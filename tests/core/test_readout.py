@@ -60,8 +60,9 @@ def test_readout_of_ground_truth_maps_reproduces_the_drape(dataset, garment_type
     # Stitched vertex pairs close up. A frame coarser than the paper's s (skirt_2's wide
     # flared panels: 2 cm per texel at 128²) cannot follow the folds at the side seams
     # within 0.5 cm (0.4–0.7 cm measured; 0.05 at 256²): allow half a texel there.
-    gaps = _seam_gaps(ro)
-    assert len(gaps) > 0
+    gaps = ro.raw_seam_gaps  # before closing: how well the maps themselves meet
+    assert len(gaps) > 0 and len(gaps) == len(ro.seam_pairs)
+    assert _seam_gaps(ro).max() < 1e-6  # closed
     bound = 0.5 if coarsest <= PAPER_CM_PER_TEXEL else 0.5 * coarsest
     assert np.median(gaps) <= bound, (np.median(gaps), coarsest)
     # One consistently wound surface, manifold apart from its open boundaries.
@@ -76,7 +77,42 @@ def test_seams_close_at_64_too(dataset):
     g = _garment(dataset, "tee")
     ro, _ = _gt_readout(g, 64)
     # Was 1.3 cm when the maps were extended past their masks by the nearest value only.
-    assert np.median(_seam_gaps(ro)) < 0.5
+    assert np.median(ro.raw_seam_gaps) < 0.5
+
+
+def test_seam_closure_meets_in_the_middle_without_folding(dataset):
+    """A panel's map shifted 2 cm (a decoder that disagrees across seams): the open readout
+    gapes, the closed one meets, keeps the far interior where the map put it, and flips
+    no triangle."""
+    g = _garment(dataset, "tee")
+    frames = load_frames()
+    baked = bake_garment(g.pattern, g.box, g.positions, 64, frames, normals=False)
+    maps = {s: m.position.copy() for s, m in baked.items()}
+    masks = {s: m.mask for s, m in baked.items()}
+    slot = slots_of(g.pattern)["front"].slot
+    maps[slot] = maps[slot] + np.array([0.0, 0.0, 2.0], np.float32)
+    open_ = readout(g.pattern, maps, masks, frames, close=False)
+    closed = readout(g.pattern, maps, masks, frames)
+    assert open_.raw_seam_gaps is None
+    assert np.median(_seam_gaps(open_)) > 1.5
+    assert _seam_gaps(closed).max() < 1e-6
+    np.testing.assert_allclose(closed.raw_seam_gaps, _seam_gaps(open_), atol=1e-9)
+    # A pair of its own (not a corner where three panels meet) meets in the middle: each
+    # side moved by half the gap.
+    uses = np.bincount(closed.seam_pairs.ravel(), minlength=len(closed.mesh.vertices))
+    own = (uses[closed.seam_pairs] == 1).all(axis=1)
+    assert own.mean() > 0.8
+    a, b = closed.seam_pairs[own, 0], closed.seam_pairs[own, 1]
+    half = 0.5 * np.linalg.norm(open_.mesh.vertices[a] - open_.mesh.vertices[b], axis=1)
+    moved = np.linalg.norm(closed.mesh.vertices[a] - open_.mesh.vertices[a], axis=1)
+    np.testing.assert_allclose(moved, half, atol=1e-6)
+    # Far from every seam (> 3σ in the pattern) nothing moves; no face turns over.
+    front = closed.panel_names.index("front")
+    still = np.linalg.norm(closed.mesh.vertices - open_.mesh.vertices, axis=1) < 1e-9
+    assert still[closed.panel_id == front].any()
+    n0, n1 = open_.mesh.face_normals, closed.mesh.face_normals
+    area = closed.mesh.area_faces > 1e-9  # the closed seam strips have no area
+    assert (np.einsum("ij,ij->i", n0[area], n1[area]) > 0.5).mean() > 0.999
 
 
 def test_first_order_extension_continues_a_linear_map_exactly():
