@@ -24,7 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .data import cli as data_cli
     from .drape import cli as drape_cli
     from .model import cli as model_cli
-    from .model import eval_cli
+    from .model import eval_cli, recon_cli
     from .pattern import cli as pattern_cli
 
     pattern_cli.add_commands(sub)
@@ -33,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     model_cli.add_commands(sub)
     export_cli.add_commands(sub)
     eval_cli.add_commands(sub)
+    recon_cli.add_commands(sub)
     return parser
 
 

@@ -70,7 +70,11 @@ def decoder_config_from(path: Path, d: object) -> DecoderConfig:
 
 def build_decoder(path: Path, config: DecoderConfig, state: object) -> Decoder:
     """A Decoder of `config` with the weights `state`; ModelFileError on any mismatch."""
-    model = Decoder(config)
+    return load_weights(path, Decoder(config), state)
+
+
+def load_weights(path: Path, model: torch.nn.Module, state: object) -> torch.nn.Module:
+    """`model` with the weights `state` (strict); ModelFileError on any mismatch."""
     if not isinstance(state, dict):
         raise ModelFileError(path, "no state_dict in the file")
     try:

@@ -30,6 +30,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     p.add_argument("--seed", type=int, default=0, help="surface sampling / MGLE point seed")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--task", default="nsm", choices=("nsm", "image", "pointcloud"),
+                   help="nsm: the decoder from the pattern (Table 3, default); image / "
+                        "pointcloud: reconstruction from the front render / from points on "
+                        "the drape (Table 1 layout, plus the group-presence accuracy)")
     a = p.add_argument_group("Table 4 (loss ablation)")
     a.add_argument("--ablation", action="store_true",
                    help="train the four loss settings briefly, then evaluate each")
@@ -78,6 +82,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
         from ..pipeline import GarmentModel
 
         dataset = GarmentDataset(data)
+        if args.task != "nsm":
+            return _eval_task(args, dataset, data)
         if args.oracle_only:
             model, model_dir = None, None
             oracle = args.res or [128]
@@ -99,4 +105,23 @@ def cmd_eval(args: argparse.Namespace) -> int:
         title = (f"Table 3 — {args.split} split, model {model_dir or '(none: ground-truth maps)'}"
                  + (f" ({report['res']}²)" if report["res"] else ""))
         print(ev.format_table(report, title))
+    return 0
+
+
+def _eval_task(args: argparse.Namespace, dataset, data: str) -> int:
+    """`--task image|pointcloud`: Table 1 layout of a reconstruction task."""
+    from ..pipeline import MODEL_DIR
+    from ..reconstruct import Reconstructor, evaluate_reconstruction, format_reconstruction
+
+    model_dir = args.model or "assets/model"
+    rc = Reconstructor(folder=args.model or MODEL_DIR, threads=args.threads)
+    report = evaluate_reconstruction(rc, dataset, args.task, args.split, args.types,
+                                     args.limit, not args.no_progress, args.seed)
+    report["model"] = model_dir
+    report["data"] = data
+    if args.json:
+        print(json.dumps(report, allow_nan=False))
+    else:
+        print(format_reconstruction(report, f"Table 1 — {args.task} → garment, {args.split} "
+                                            f"split, model {model_dir}"))
     return 0
