@@ -38,6 +38,27 @@ class SetPatternCommand(QUndoCommand):
         self._doc._set_pattern(self.before, self.structural)
 
 
+class NewDocumentCommand(SetPatternCommand):
+    """Put a pattern in as a new, untitled document (an import): undo brings back the
+    previous pattern together with its file, so nothing is lost and Save never writes
+    the import over the previous file."""
+
+    def __init__(self, doc: Document, before: SewingPattern, before_path, after: SewingPattern,
+                 text: str):
+        super().__init__(doc, before, after, text, structural=True)
+        self.before_path = before_path
+
+    def redo(self) -> None:
+        """Show the imported pattern, untitled."""
+        self._doc._set_path(None)
+        super().redo()
+
+    def undo(self) -> None:
+        """Restore the previous pattern and its file."""
+        self._doc._set_path(self.before_path)
+        super().undo()
+
+
 class DragHandleCommand(SetPatternCommand):
     """One handle drag; later steps of the same drag (same `merge_key`) merge into it."""
 

@@ -18,7 +18,7 @@ from nsm_core.panels import SlotAssignment, load_registry, supported_panels
 from nsm_core.pattern import validate
 from nsm_core.pattern.model import SewingPattern
 
-from .commands import DragHandleCommand, SetPatternCommand
+from .commands import DragHandleCommand, NewDocumentCommand, SetPatternCommand
 
 VARIANTS_KEY = "nsm_group_variants"  # pattern.properties entry: group → variant type name
 
@@ -156,10 +156,26 @@ class Document(QObject):
         self.undo_stack.push(SetPatternCommand(self, self._pattern, candidate, text, structural))
         return True
 
+    def open_new(self, candidate: SewingPattern, text: str) -> bool:
+        """Make `candidate` a new, untitled document *undoably* (imports): Undo restores
+        the previous pattern and its file. False (and a message) if refused."""
+        problem = self.check(candidate)
+        if problem is not None:
+            self.message.emit(f"{text} refused: {problem}")
+            return False
+        self.undo_stack.push(NewDocumentCommand(self, self._pattern, self._path, candidate,
+                                                text))
+        return True
+
     def mark_saved(self, path: str | Path) -> None:
         """Record a save to `path`."""
         self._path = Path(path)
         self.undo_stack.setClean()
+        self.path_changed.emit()
+
+    def _set_path(self, path: Path | None) -> None:
+        """Commands' entry point: the document's file changes (imports and their undo)."""
+        self._path = Path(path) if path else None
         self.path_changed.emit()
 
     def _set_pattern(self, pattern: SewingPattern, structural: bool) -> None:

@@ -52,6 +52,11 @@ APP_NAME = "NSM Studio"
 MESSAGE_MS = 15_000
 EXPORT_FILTERS = ("Wavefront OBJ (*.obj);;Binary glTF (*.glb);;Pattern SVG (*.svg);;"
                   "3D view PNG (*.png)")
+IMPORT_KINDS = {  # kind → (menu / undo text, file-dialog filter)
+    "photo": ("Import photo", "Images (*.png *.jpg *.jpeg *.bmp *.webp);;All files (*)"),
+    "mesh": ("Import 3D garment",
+             "Meshes (*.obj *.ply *.glb *.gltf *.stl *.off);;All files (*)"),
+}
 
 
 @dataclass
@@ -67,10 +72,32 @@ class MeshJobResult:
 
 
 class ModelHost:
-    """Holds the model; written and used only on the worker thread."""
+    """Holds the model (and the reconstruction networks once an import needs them);
+    written and used only on the worker thread."""
 
     def __init__(self):
         self.model: Any = None
+        self.reconstructor: Any = None
+
+
+def default_reconstructor_factory(model: Any) -> Any:
+    """`nsm_core.reconstruct.Reconstructor` on the loaded model and assets/model's E/H and
+    PointNet (each loaded on first use; a missing file raises ModelFileError)."""
+    from nsm_core.reconstruct import Reconstructor
+
+    return Reconstructor(model=model)
+
+
+def import_summary(rec: Any, name: str) -> str:
+    """Status-bar text of a finished import: what came out and, when the input was a
+    mesh (a ground truth), the reconstruction error against it."""
+    text = f"Imported {name} as a {rec.garment_type} ({', '.join(rec.groups)})"
+    if rec.chamfer is not None:
+        text += (f"; reconstruction error against the imported mesh: Chamfer "
+                 f"{rec.chamfer:.2f} cm, P2S {rec.p2s:.2f} cm")
+    else:
+        text += "; no ground truth for a photo, so no error figure"
+    return text + ". Undo (Ctrl+Z) brings back the previous garment"
 
 
 def default_model_factory() -> Any:
@@ -125,10 +152,12 @@ class MainWindow(QMainWindow):
 
     mesh_ready = Signal(str)
     model_ready = Signal(bool)
+    import_finished = Signal(bool)
 
     def __init__(self, pattern: SewingPattern | None = None, path: str | Path | None = None,
                  model_factory: Callable[[], Any] | None = None, drape_fn: Any = None,
-                 interactive: bool = False, autosave_ms: int = AUTOSAVE_MS, parent=None):
+                 interactive: bool = False, autosave_ms: int = AUTOSAVE_MS, parent=None,
+                 reconstructor_factory: Callable[[Any], Any] | None = None):
         super().__init__(parent)
         self.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
         self.setObjectName("nsm_main_window")
@@ -144,6 +173,9 @@ class MainWindow(QMainWindow):
         self._interp_b_name = ""
         self._gammas: tuple[Any, Any] | None = None
         self._interp_preview: SewingPattern | None = None
+        self._reconstructor_factory = reconstructor_factory or default_reconstructor_factory
+        self._importing: tuple[str, str] | None = None  # (kind, file name) while running
+        self.last_import: Any = None  # the last Reconstruction (tests, status)
         self.last_message = ""
         self.recent = RecentFiles()
         if pattern is None:
@@ -266,6 +298,14 @@ class MainWindow(QMainWindow):
         ex = m.addMenu("Open &Example")
         for p in example_files():
             ex.addAction(p.stem, lambda p=p: self.open_file(p))
+        self.import_photo_action = self._action(
+            "Import &photo…", lambda: self._import_dialog("photo"),
+            tip="Predict a sewing pattern from one front picture of a garment (networks E, H)")
+        self.import_mesh_action = self._action(
+            "Import 3D &garment…", lambda: self._import_dialog("mesh"),
+            tip="Predict a sewing pattern from a 3D garment mesh (PointNet)")
+        m.addAction(self.import_photo_action)
+        m.addAction(self.import_mesh_action)
         m.addSeparator()
         self.save_action = self._action("&Save", self.save, QKeySequence.StandardKey.Save)
         m.addAction(self.save_action)
@@ -421,6 +461,8 @@ class MainWindow(QMainWindow):
             self._gammas = result
             self.interp_dock.set_b(self._interp_b_name, ready=True)
             self.show_message(f"Garment B '{self._interp_b_name}' loaded: move the slider")
+        elif channel == "import":
+            self._finish_import(result)
 
     def _on_job_failed(self, channel: str, seq: int, exc: Exception) -> None:
         if channel == "model":
@@ -447,6 +489,11 @@ class MainWindow(QMainWindow):
             self._gammas = None
             self.interp_dock.set_b(None, ready=False)
             self.show_message(f"Cannot interpolate with '{self._interp_b_name}': {exc}")
+        elif channel == "import":
+            kind, name = self._end_import()
+            self.show_message(f"{IMPORT_KINDS[kind][0]} failed for {name}: {exc}. The "
+                              f"current garment is unchanged", 60_000)
+            self.import_finished.emit(False)
 
     def _show_result(self, result: MeshJobResult) -> None:
         self.viewport.show_mesh(result.readout, self.doc.pattern.panel_order)
@@ -594,6 +641,72 @@ class MainWindow(QMainWindow):
         alpha = self.interp_dock.alpha
         return self.doc.replace(self._interp_preview.copy(),
                                 f"Apply interpolation (α = {alpha:.2f})")
+
+    # --- imports: photo / 3D garment → predicted pattern ------------------------------------
+    def import_file(self, path: str | Path, kind: str) -> bool:
+        """Reconstruct a garment from a photo (`kind` 'photo') or a 3D mesh ('mesh') on the
+        worker; when it is done the predicted pattern becomes a new, untitled document
+        (undoable). False when it cannot start (the message says why)."""
+        path = Path(path)
+        label = IMPORT_KINDS[kind][0]
+        if self._importing is not None:
+            self.show_message(f"An import is already running ({self._importing[1]})")
+            return False
+        if not self._model_loaded:
+            self.show_message(f"{label} needs the NSM model, which is "
+                              + ("still loading" if self.model_state == "loading"
+                                 else "not available"))
+            return False
+        host, factory = self._host, self._reconstructor_factory
+
+        def job() -> Any:
+            if host.reconstructor is None:
+                host.reconstructor = factory(host.model)
+            rc = host.reconstructor
+            if kind == "photo":
+                from nsm_core.reconstruct import read_image
+
+                return rc.from_image(read_image(path))
+            from nsm_core.reconstruct import read_mesh
+
+            return rc.from_mesh(read_mesh(path))
+
+        self._importing = (kind, path.name)
+        self.progress.setRange(0, 0)
+        self.progress.setFormat("importing")
+        self.progress.setVisible(True)
+        self.import_photo_action.setEnabled(False)
+        self.import_mesh_action.setEnabled(False)
+        self.show_message(f"{label}: reconstructing from {path.name}…", 0)
+        self.worker.submit("import", job)
+        return True
+
+    def _end_import(self) -> tuple[str, str]:
+        kind, name = self._importing or ("photo", "")
+        self._importing = None
+        if self._drape_job is None:
+            self.progress.setVisible(False)
+        self.import_photo_action.setEnabled(True)
+        self.import_mesh_action.setEnabled(True)
+        return kind, name
+
+    def _finish_import(self, rec: Any) -> None:
+        kind, name = self._end_import()
+        pattern = rec.pattern.copy()
+        pattern.name = f"{Path(name).stem}_{rec.garment_type}"
+        if not self.doc.open_new(pattern, f"{IMPORT_KINDS[kind][0]} {name}"):
+            self.import_finished.emit(False)
+            return
+        self.last_import = rec
+        self.pattern_view.fit()
+        self.show_message(import_summary(rec, name), 120_000)
+        self.import_finished.emit(True)
+
+    def _import_dialog(self, kind: str) -> None:
+        label, filters = IMPORT_KINDS[kind]
+        path, _ = QFileDialog.getOpenFileName(self, label, str(self._dialog_dir()), filters)
+        if path:
+            self.import_file(path, kind)
 
     # --- physics -------------------------------------------------------------------------------
     def drape(self, from_scratch: bool = False) -> bool:
