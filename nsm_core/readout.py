@@ -28,7 +28,7 @@ import numpy as np
 import triangle
 import trimesh
 from scipy import ndimage
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from .lru import LRU
@@ -36,7 +36,7 @@ from .panels import slots_of
 from .pattern.geometry import edge_length, sample_edge
 from .pattern.model import EdgeRef, SewingPattern
 from .uv.frames import SlotFrame, is_mirrored, load_frames
-from .uv.maps import lookup_positions
+from .uv.maps import bilinear_taps
 
 MIN_EDGE_SAMPLES = 3
 EXTEND_REACH = 3  # texels (L1 distance / 2): how far past the mask the slope is used
@@ -130,18 +130,71 @@ def extend_first_order(pos_map: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return out
 
 
+_STENCILS: LRU[tuple[np.ndarray, np.ndarray]] = LRU(256)
+
+
+def extension_stencils(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`extend_first_order` as per-texel stencils: flat source texels (R², 5) and weights
+    (R², 5) such that the extended map at texel t is Σ_k w[t, k] · map[src[t, k]] — the
+    extension is linear in the map, so a readout can fold it into its lookups."""
+    def compute() -> tuple[np.ndarray, np.ndarray]:
+        res = mask.shape[0]
+        n = res * res
+        src = np.zeros((n, 5), dtype=np.int64)
+        w = np.zeros((n, 5))
+        plan = _extension_plan(mask)
+        w[:, 0] = 1.0
+        if plan is None:
+            src[:, 0] = np.arange(n)
+            return src, w
+        src[:, 0] = (plan.ri * res + plan.ci).ravel()
+        (br, bc), (r, c), (dr, dc) = plan.band, plan.src, plan.offset
+        at = br * res + bc
+        sx = dc / np.maximum(plan.right - plan.left, 1)
+        sy = dr / np.maximum(plan.down - plan.up, 1)
+        for k, (col, val) in enumerate(((r * res + plan.right, sx), (r * res + plan.left, -sx),
+                                        (plan.down * res + c, sy), (plan.up * res + c, -sy)),
+                                       start=1):
+            src[at, k] = col
+            w[at, k] = val
+        return src, w
+
+    return _STENCILS.get((mask.shape, mask.tobytes()), compute)
+
+
+def lookup_operator(texel: np.ndarray, mask: np.ndarray) -> csr_matrix:
+    """Sparse (N, R²) matrix: bilinear lookups at texel coords (N, 2) of the map extended
+    past `mask` (R, R) to first order, applied to the flat (R², 3) map."""
+    res = mask.shape[0]
+    idx, w = bilinear_taps(texel, res)
+    src, sw = extension_stencils(mask)
+    cols = src[idx].reshape(len(idx), -1)  # (N, 4·5)
+    vals = (w[:, :, None] * sw[idx]).reshape(len(idx), -1)
+    indptr = np.arange(0, cols.size + 1, cols.shape[1])
+    return csr_matrix((vals.ravel(), cols.ravel(), indptr), shape=(len(idx), res * res))
+
+
 def _mirror(points: np.ndarray, mirrored: bool) -> np.ndarray:
     """Panel-local 2D points (N, 2) cm ↔ the slot's canonical layout (its own inverse)."""
     return points * [-1.0, 1.0] if mirrored else points
+
+
+_LENGTHS: LRU[tuple[float, ...]] = LRU(512)
+
+
+def _edge_lengths(panel) -> tuple[float, ...]:
+    """Arc length (cm) of each of a panel's edges, memoised on its 2D shape."""
+    return _LENGTHS.get(panel.geometry_key(),
+                        lambda: tuple(edge_length(panel, e) for e in panel.edges))
 
 
 def _edge_counts(pattern: SewingPattern, spacing: float) -> dict[EdgeRef, int]:
     """Boundary samples per edge (endpoints included): equal across each stitch."""
     counts = {}
     for name, p in pattern.panels.items():
-        for i, e in enumerate(p.edges):
+        for i, length in enumerate(_edge_lengths(p)):
             counts[EdgeRef(name, i)] = max(MIN_EDGE_SAMPLES,
-                                           int(np.ceil(edge_length(p, e) / spacing)) + 1)
+                                           int(np.ceil(length / spacing)) + 1)
     for s in pattern.stitches:
         n = max(counts[s.a], counts[s.b])
         counts[s.a] = counts[s.b] = n
@@ -217,8 +270,9 @@ def _seam_blend(verts2: np.ndarray, edge_idx: list[np.ndarray], stitched: tuple[
         return _SeamBlend(empty, empty, np.zeros((0, 0)))
     seam = np.unique(np.concatenate([edge_idx[i] for i in stitched]))
     others = np.setdiff1d(np.arange(len(verts2)), seam)
-    d2 = ((verts2[others, None, :] - verts2[None, seam, :]) ** 2).sum(-1)
-    dmin2 = d2.min(axis=1) if len(seam) else np.full(len(others), np.inf)
+    a, b = verts2[others], verts2[seam]
+    d2 = np.maximum((a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * a @ b.T, 0.0)
+    dmin2 = d2.min(axis=1)
     near = dmin2 < (3.0 * sigma) ** 2
     g = np.exp(-(d2[near] - dmin2[near, None]) / (2 * sigma ** 2))  # shifted: no underflow
     w = g / g.sum(axis=1, keepdims=True) * np.exp(-dmin2[near] / (2 * sigma ** 2))[:, None]
@@ -228,8 +282,8 @@ def _seam_blend(verts2: np.ndarray, edge_idx: list[np.ndarray], stitched: tuple[
 def _prepared_panel(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.ndarray,
                     counts: dict[EdgeRef, int], grid_step: int, stitched: tuple[int, ...]
                     ) -> tuple:
-    """The 2D part of a panel's readout — vertices, faces, edge samples, texel coords, seam
-    blend of its `stitched` edges — memoised on everything it depends on, so a drag
+    """The 2D part of a panel's readout — vertices, faces, edge samples, the map lookup
+    operator, seam blend of its `stitched` edges — memoised on everything it depends on, so a drag
     re-triangulates one panel only."""
     panel = pattern.panels[name]
     n_edge = tuple(counts[EdgeRef(name, i)] for i in range(len(panel.edges)))
@@ -239,7 +293,8 @@ def _prepared_panel(pattern: SewingPattern, name: str, frame: SlotFrame, mask: n
         verts2, faces, edge_idx = _panel_mesh(pattern, name, frame, mask, counts, grid_step,
                                               mirrored)
         tex = frame.to_texel(_mirror(verts2, mirrored), mask.shape[0])
-        return verts2, faces, edge_idx, tex, _seam_blend(verts2, edge_idx, stitched)
+        return (verts2, faces, edge_idx, lookup_operator(tex, mask),
+                _seam_blend(verts2, edge_idx, stitched))
 
     key = (panel.geometry_key(), n_edge, frame, mask.shape, mask.tobytes(), grid_step,
            stitched)
@@ -316,12 +371,12 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
             continue
         a = assign[name]
         frame = frames[a.slot]
-        verts2, faces, edge_idx, tex, blend = _prepared_panel(
+        verts2, faces, edge_idx, lookup, blend = _prepared_panel(
             pattern, name, frame, masks[a.slot], counts, grid_step,
             tuple(sorted(stitched[name])))
         blends.append((offset, blend))
-        ext = extend_first_order(np.asarray(maps[a.slot], dtype=np.float64), masks[a.slot])
-        pos = lookup_positions(ext, tex)
+        pmap = np.asarray(maps[a.slot])
+        pos = lookup @ pmap.reshape(-1, pmap.shape[-1]).astype(np.float64)
         all_v.append(pos)
         all_f.append(faces + offset)
         pid.append(np.full(len(pos), names.index(name)))

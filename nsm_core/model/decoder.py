@@ -20,8 +20,10 @@ as buffers, so they travel in the state dict with the weights.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 RESOLUTIONS = (32, 64, 128, 256)
@@ -66,11 +68,43 @@ class DecoderConfig:
         return d
 
 
+@lru_cache(maxsize=16)
 def _coords(n: int, device: torch.device, dtype: torch.dtype) -> torch.Tensor:
-    """(1, 2, n, n) texel-centre coordinates in [−1, 1] (x right, y down)."""
-    t = (torch.arange(n, device=device, dtype=dtype) + 0.5) / n * 2 - 1
-    yy, xx = torch.meshgrid(t, t, indexing="ij")
-    return torch.stack([xx, yy])[None]
+    """(1, 2, n, n) texel-centre coordinates in [−1, 1] (x right, y down); cached, never
+    written to."""
+    with torch.inference_mode(False), torch.no_grad():
+        t = (torch.arange(n, device=device, dtype=dtype) + 0.5) / n * 2 - 1
+        yy, xx = torch.meshgrid(t, t, indexing="ij")
+        return torch.stack([xx, yy])[None]
+
+
+def _phase_kernels(w: torch.Tensor) -> torch.Tensor:
+    """(4·O, I, 2, 2) kernels, phase-major (a, b) ∈ {0, 1}², whose 2×2 convolution of the
+    low-resolution input (padded by 1) at window (i − 1 + a, j − 1 + b) equals the 3×3
+    convolution `w` (O, I, 3, 3) of its nearest ×2 upsampling at output (2i + a, 2j + b).
+
+    Output row 2i + a reads upsampled rows 2i + a − 1 … 2i + a + 1, i.e. low rows
+    i − 1, i (a = 0; taps 0 | 1 + 2) or i, i + 1 (a = 1; taps 0 + 1 | 2); columns alike.
+    """
+    rows = [torch.stack([w[:, :, 0], w[:, :, 1] + w[:, :, 2]], 2),
+            torch.stack([w[:, :, 0] + w[:, :, 1], w[:, :, 2]], 2)]  # (O, I, 2, 3) each
+    out = []
+    for r in rows:
+        out.append(torch.stack([r[..., 0], r[..., 1] + r[..., 2]], 3))
+        out.append(torch.stack([r[..., 0] + r[..., 1], r[..., 2]], 3))
+    return torch.cat(out, 0)
+
+
+def upsample_conv3x3(x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """conv3×3(nearest×2(x), weight), padding 1, without bias — at 4/9 of the multiply-adds
+    and without materialising the upsampled map: (P, I, n, n) → (P, O, 2n, 2n)."""
+    p, _, n, _ = x.shape
+    o = weight.shape[0]
+    y = F.conv2d(F.pad(x, (1, 1, 1, 1)), _phase_kernels(weight))  # (P, 4·O, n+1, n+1)
+    y = y.view(p, 2, 2, o, n + 1, n + 1)
+    phases = torch.stack([torch.stack([y[:, a, b, :, a:a + n, b:b + n] for b in (0, 1)], -1)
+                          for a in (0, 1)], -3)  # (P, O, n, 2, n, 2)
+    return phases.reshape(p, o, 2 * n, 2 * n)
 
 
 def _groups(c: int) -> int:
@@ -100,10 +134,15 @@ class _UpBlock(nn.Module):
         self.act = nn.SiLU()
 
     def forward(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
-        x = nn.functional.interpolate(x, scale_factor=2, mode="nearest")
-        c = _coords(x.shape[-1], x.device, x.dtype).expand(x.shape[0], -1, -1, -1)
+        # conv1(cat[upsample(x), coords]) split in two: the coordinate part is the same map
+        # for every panel, and the feature part runs on the low-resolution input.
+        c_in = x.shape[1]
+        w = self.conv1.weight
+        c = _coords(2 * x.shape[-1], x.device, x.dtype)
+        h = upsample_conv3x3(x, w[:, :c_in]) + F.conv2d(c, w[:, c_in:], self.conv1.bias,
+                                                         padding=1)
         g1, b1, g2, b2 = self.film(z)[:, :, None, None].chunk(4, dim=1)
-        x = self.act(self.norm1(self.conv1(torch.cat([x, c], 1))) * (1 + g1) + b1)
+        x = self.act(self.norm1(h) * (1 + g1) + b1)
         return self.act(self.norm2(self.conv2(x)) * (1 + g2) + b2)
 
 

@@ -92,11 +92,20 @@ def lookup_positions(pos_map: np.ndarray, texel: np.ndarray, mask: np.ndarray | 
     if mask is not None:
         pos_map = extend_map(pos_map, mask)
     res = pos_map.shape[0]
+    idx, w = bilinear_taps(texel, res)
+    flat = pos_map.reshape(res * res, -1)
+    return np.einsum("nk,nkc->nc", w, flat[idx])
+
+
+def bilinear_taps(texel: np.ndarray, res: int) -> tuple[np.ndarray, np.ndarray]:
+    """The four texels (N, 4) int, flat row-major, and weights (N, 4) of a bilinear lookup
+    at continuous texel coords (N, 2) (col, row), clamped to the map's texel centres."""
     x = np.clip(np.asarray(texel[:, 0]) - 0.5, 0, res - 1)
     y = np.clip(np.asarray(texel[:, 1]) - 0.5, 0, res - 1)
-    x0 = np.clip(np.floor(x).astype(int), 0, res - 2)
-    y0 = np.clip(np.floor(y).astype(int), 0, res - 2)
-    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
-    m = pos_map
-    return ((1 - fx) * (1 - fy) * m[y0, x0] + fx * (1 - fy) * m[y0, x0 + 1]
-            + (1 - fx) * fy * m[y0 + 1, x0] + fx * fy * m[y0 + 1, x0 + 1])
+    x0 = np.clip(np.floor(x).astype(np.int64), 0, res - 2)
+    y0 = np.clip(np.floor(y).astype(np.int64), 0, res - 2)
+    fx, fy = x - x0, y - y0
+    i00 = y0 * res + x0
+    idx = np.stack([i00, i00 + 1, i00 + res, i00 + res + 1], 1)
+    w = np.stack([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy], 1)
+    return idx, w

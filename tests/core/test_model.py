@@ -481,3 +481,16 @@ def test_nsm_train_command(dataset_dir, tmp_path, capsys):
     assert cfg["weights"]["nor"] == 0.1 and cfg["max_steps"] == 1
     bad = parser.parse_args(["train", "--data", str(tmp_path / "none"), "--out", str(run)])
     assert bad.func(bad) == 1
+
+
+def test_upsample_conv_equals_nearest_upsampling_then_conv():
+    import torch.nn.functional as F
+
+    from nsm_core.model.decoder import upsample_conv3x3
+
+    g = torch.Generator().manual_seed(0)
+    for n in (1, 5, 8):
+        x = torch.randn(3, 7, n, n, generator=g, dtype=torch.float64)
+        w = torch.randn(4, 7, 3, 3, generator=g, dtype=torch.float64)
+        want = F.conv2d(F.interpolate(x, scale_factor=2, mode="nearest"), w, padding=1)
+        torch.testing.assert_close(upsample_conv3x3(x, w), want, rtol=0, atol=1e-12)

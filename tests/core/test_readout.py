@@ -136,3 +136,19 @@ def test_first_order_extension_of_a_one_texel_mask_is_the_nearest_value():
     m[3, 4] = (1.0, 2.0, 3.0)
     ext = extend_first_order(m, mask)
     np.testing.assert_array_equal(ext.reshape(-1, 3), np.tile([1.0, 2.0, 3.0], (64, 1)))
+
+
+def test_lookup_operator_equals_extension_then_bilinear_lookup():
+    from nsm_core.readout import lookup_operator
+    from nsm_core.uv.maps import lookup_positions
+
+    rng = np.random.default_rng(0)
+    res = 24
+    mask = np.zeros((res, res), bool)
+    mask[5:19, 4:15] = True
+    mask[8:12, 15:20] = True  # a notch, so slopes are one-sided in places
+    pmap = rng.normal(size=(res, res, 3))
+    tex = rng.uniform(0, res, size=(500, 2))
+    want = lookup_positions(extend_first_order(pmap, mask), tex)
+    got = lookup_operator(tex, mask) @ pmap.reshape(-1, 3)
+    np.testing.assert_allclose(got, want, atol=1e-12)
