@@ -31,6 +31,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                         "stay unseen), all, or a comma-separated list")
     p.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True,
                    help="continue from RUN/checkpoint.pt when there is one (default)")
+    p.add_argument("--encoder", default=None,
+                   help="use this fitted PCA (encoder.npz) instead of fitting one on the "
+                        "train split (keeps γ of other models trained on it valid)")
+    p.add_argument("--init", default=None,
+                   help="start from these decoder weights (model.pt) instead of a fresh net")
+    p.add_argument("--lr-schedule", choices=("constant", "cosine"), default="constant",
+                   help="learning rate over the epochs (cosine: decays to 0 at the last)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_train)
 
@@ -50,7 +57,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                       frames=args.frames, resume=args.resume, max_steps=args.max_steps,
                       types=(args.types if args.types in ("base", "all")
                              else tuple(t.strip() for t in args.types.split(","))),
-                      weights=LossWeights(args.w_rec, args.w_inn, args.w_int, args.w_nor))
+                      weights=LossWeights(args.w_rec, args.w_inn, args.w_int, args.w_nor),
+                      encoder=args.encoder, init=args.init, lr_schedule=args.lr_schedule)
     try:
         out = train(cfg, progress=not args.no_progress)
     except (NSMError, DatasetError, ValueError) as exc:

@@ -37,6 +37,7 @@ from .checkpoint import (
     decoder_config_from,
     read_model_file,
     save_atomic,
+    load_decoder,
     save_decoder,
 )
 from .data import MapDataset, collate_garments, frames_from_patterns
@@ -77,6 +78,13 @@ class TrainConfig:
     # Garment types to learn from; the default keeps the unseen combinations unseen, as
     # the paper's evaluation needs (None: every type in the dataset).
     types: str | tuple[str, ...] | None = "base"
+    # A fitted PCA (encoder.npz) to use instead of fitting one: keeps γ the same as for
+    # models trained on it (image E/H, PointNet) and for γ the user has saved.
+    encoder: str | None = None
+    # Weights (model.pt) to start from instead of a fresh network: fine-tuning a shipped
+    # model on a grown dataset. Only read when the run starts (not on resume).
+    init: str | None = None
+    lr_schedule: str = "constant"  # or "cosine": lr·½(1 + cos(π·epoch/epochs))
 
     def to_dict(self) -> dict:
         """JSON-friendly dict (stored in the checkpoint)."""
@@ -116,6 +124,15 @@ def _read_frames(path: Path) -> dict[str, SlotFrame]:
     """A run's own frames file, read afresh (load_frames caches by path, and a run folder
     may be rewritten with other frames by --no-resume)."""
     return load_frames.__wrapped__(str(path))
+
+
+def epoch_lr(cfg: TrainConfig, epoch: int) -> float:
+    """Learning rate of `epoch` (0-based) under the run's schedule."""
+    if cfg.lr_schedule == "constant":
+        return cfg.lr
+    if cfg.lr_schedule == "cosine":
+        return cfg.lr * 0.5 * (1.0 + math.cos(math.pi * epoch / max(cfg.epochs, 1)))
+    raise ValueError(f"unknown lr schedule {cfg.lr_schedule!r} (constant or cosine)")
 
 
 def _epoch_generator(seed: int, epoch: int) -> torch.Generator:
@@ -248,6 +265,9 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     enc_path = run / "encoder.npz"
     if ck is not None and enc_path.is_file():
         encoder = PCAEncoder.load(enc_path, reg)
+    elif cfg.encoder:
+        encoder = PCAEncoder.load(cfg.encoder, reg)
+        encoder.save(enc_path)
     else:
         encoder = PCAEncoder(cfg.m, cfg.h, cfg.whiten, reg).fit(
             [ds_train.pattern(i) for i in range(len(ds_train))])
@@ -263,6 +283,12 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     if ck is not None:
         model = build_decoder(ck_path, decoder_config_from(ck_path, ck.get("decoder_config")),
                               ck.get("model"))
+    elif cfg.init:
+        model = load_decoder(cfg.init)
+        if model.config.to_dict() != dcfg.to_dict():
+            raise ModelFileError(cfg.init, f"its decoder ({model.config.to_dict()}) is not the "
+                                           f"one this run trains ({dcfg.to_dict()})")
+        log(f"starting from the weights of {cfg.init}")
     else:
         model = Decoder(dcfg)
         mean, scale = ds_train.normalisation()
@@ -282,6 +308,9 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
         log(f"resuming {run} after epoch {start}")
 
     for epoch in range(start, cfg.epochs):
+        lr = epoch_lr(cfg, epoch)
+        for g in opt.param_groups:
+            g["lr"] = lr
         t_ep = time.perf_counter()
         steps = len(ds_train) if cfg.max_steps is None else min(
             len(ds_train), cfg.max_steps * cfg.batch)
@@ -289,7 +318,7 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
                   disable=not progress, leave=False) as bar:
             tr = _run_epoch(model, ds_train, cfg, epoch, opt, bar)
         te = _run_epoch(model, ds_test, cfg, epoch, None)
-        row = {"epoch": epoch, "seconds": round(time.perf_counter() - t_ep, 2), "lr": cfg.lr}
+        row = {"epoch": epoch, "seconds": round(time.perf_counter() - t_ep, 2), "lr": lr}
         row.update({f"train_{k}": v for k, v in tr.items()})
         row.update({f"test_{k}": v for k, v in te.items()})
         history.append(row)

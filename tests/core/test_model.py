@@ -464,6 +464,33 @@ def test_resume_continues_where_the_run_stopped(dataset_dir, tmp_path):
         train(_cfg(dataset_dir, tmp_path / "b", epochs=4), **quiet)
 
 
+def test_fine_tuning_keeps_a_given_encoder_and_starts_from_given_weights(dataset_dir,
+                                                                          tmp_path):
+    from nsm_core.encoding import PCAEncoder
+    from nsm_core.model.train import epoch_lr, train
+
+    quiet = {"progress": False, "log": lambda s: None}
+    first = tmp_path / "first"
+    train(_cfg(dataset_dir, first, epochs=2), **quiet)
+    tuned = tmp_path / "tuned"
+    cfg = _cfg(dataset_dir, tuned, epochs=1, encoder=str(first / "encoder.npz"),
+               init=str(first / "model.pt"), lr_schedule="cosine")
+    out = train(cfg, **quiet)
+    a, b = PCAEncoder.load(first / "encoder.npz"), PCAEncoder.load(tuned / "encoder.npz")
+    for g in a.fitted_groups:
+        np.testing.assert_array_equal(a.pca[g].components, b.pca[g].components)
+    # It starts where the first run ended: its first epoch is already at that loss.
+    h0 = train(_cfg(dataset_dir, first, epochs=2), **quiet)["history"]
+    assert out["history"][0]["test_total"] < h0[0]["test_total"]
+    assert [epoch_lr(cfg, e) for e in range(1)] == [cfg.lr]
+    c4 = _cfg(dataset_dir, tuned, epochs=4, lr_schedule="cosine")
+    assert epoch_lr(c4, 2) == pytest.approx(0.5 * c4.lr) and epoch_lr(c4, 3) < epoch_lr(c4, 2)
+    other = _cfg(dataset_dir, tmp_path / "other", epochs=1, init=str(first / "model.pt"),
+                 hidden=32)
+    with pytest.raises(ModelFileError, match="is not the one"):
+        train(other, **quiet)
+
+
 def test_nsm_train_command(dataset_dir, tmp_path, capsys):
     from nsm_core.model.cli import add_commands
 
