@@ -64,7 +64,7 @@ class NetTrainConfig:
     out: str
     epochs: int = 30
     batch: int = 32
-    lr: float = 2e-3
+    lr: float = 1e-3
     seed: int = 0
     threads: int | None = None
     resume: bool = True
@@ -236,7 +236,7 @@ def _run(model: nn.Module, batches: Iterator, opt, h: int, bar=None, grad_clip: 
             bar.update(n)
             bar.set_postfix(l1=f"{float(terms['l1'].detach()):.3f}",
                             bce=f"{float(terms['bce'].detach()):.3f}")
-    return {k: v / max(seen, 1) for k, v in sums.items()}
+    return {k: (v / seen if seen else math.nan) for k, v in sums.items()}
 
 
 def fit(model: nn.Module, *, run: Path, fmt: str, net_config: dict, train_config: dict,
@@ -288,7 +288,7 @@ def fit(model: nn.Module, *, run: Path, fmt: str, net_config: dict, train_config
         row = {"epoch": epoch, "seconds": round(time.perf_counter() - t0, 2),
                "lr": round(lr_e, 8)}
         row.update({f"train_{k}": round(v, 6) for k, v in tr.items()})
-        row.update({f"test_{k}": round(v, 6) for k, v in te.items()})
+        row.update({f"test_{k}": round(v, 6) for k, v in te.items()})  # NaN: no test set
         history.append(row)
         save_atomic({"format": ck_fmt, "version": VERSION, "epoch": epoch,
                      "model": model.state_dict(), "optimizer": opt.state_dict(),

@@ -103,24 +103,38 @@ class ImageNetConfig(NetConfig):
     res: int = 128
 
 
-def _conv(cin: int, cout: int, stride: int) -> list[nn.Module]:
-    return [nn.Conv2d(cin, cout, 3, stride, 1, bias=False), nn.GroupNorm(8, cout),
-            nn.ReLU(inplace=True)]
+def _conv(cin: int, cout: int, stride: int) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, 1, bias=False), nn.BatchNorm2d(cout),
+                         nn.ReLU(inplace=True))
+
+
+class _Down(nn.Module):
+    """A stride-2 3×3 convolution, then a residual 3×3 convolution (BatchNorm, ReLU)."""
+
+    def __init__(self, cin: int, cout: int):
+        super().__init__()
+        self.down = _conv(cin, cout, 2)
+        self.res = _conv(cout, cout, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        y = self.down(x)
+        return y + self.res(y)
 
 
 class ImageNet(nn.Module):
     """Networks E and H on one compact conv encoder (the paper uses a U-Net's encoder):
-    image (B, 3, res, res) normalised → (coefficients (B, G·h), presence logits (B, G))."""
+    image (B, 3, res, res) normalised → (coefficients (B, G·h), presence logits (B, G)).
+    BatchNorm and the residual convolutions matter: with GroupNorm and plain stacks the
+    heads sat at the marginal answer for ten epochs before learning started."""
 
     def __init__(self, config: ImageNetConfig):
         super().__init__()
         self.config = config
-        layers, cin = _conv(3, config.widths[0], 2), config.widths[0]
-        for w in config.widths[1:]:
-            layers += _conv(cin, w, 2) + _conv(w, w, 1)
-            cin = w
-        self.backbone = nn.Sequential(*layers, nn.AdaptiveAvgPool2d(4), nn.Flatten(),
-                                      nn.Linear(cin * 16, config.hidden), nn.ReLU(inplace=True))
+        w = config.widths
+        blocks = [_conv(3, w[0], 2)] + [_Down(a, b) for a, b in zip(w[:-1], w[1:], strict=True)]
+        self.backbone = nn.Sequential(*blocks, nn.AdaptiveAvgPool2d(4), nn.Flatten(),
+                                      nn.Linear(w[-1] * 16, config.hidden),
+                                      nn.ReLU(inplace=True))
         self.heads = EmbeddingHeads(config.hidden, config.n_groups, config.h, config.hidden)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

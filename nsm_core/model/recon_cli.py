@@ -34,14 +34,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register the three commands."""
     p = sub.add_parser("train-image", help="train networks E and H (image → γ) on the "
                                            "dataset's rendered training images")
-    _common(p, 30, 2e-3)
+    _common(p, 30, 1e-3)
     p.add_argument("--res", type=int, default=128, choices=(64, 96, 128, 192, 256),
                    help="input image size (the renders are 256²)")
     p.set_defaults(func=cmd_train_image)
 
     p = sub.add_parser("train-pointnet", help="train the PointNet (3D garment → γ) on "
                                               "(draped mesh, γ) pairs")
-    _common(p, 40, 2e-3)
+    _common(p, 40, 1e-3)
     p.add_argument("--points", type=int, default=1024, help="points per garment and step")
     p.set_defaults(func=cmd_train_pointnet)
 
