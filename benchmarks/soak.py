@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import sys
 import time
@@ -80,8 +81,21 @@ def soak_model(model, patterns, n: int, seed: int = 0) -> dict:
             "rss_trace": [(j, round(v, 1)) for j, v in rss]}
 
 
+def _wait(app, done, timeout_s: float = 60.0) -> bool:
+    """Process Qt events until done() or the timeout; True when done."""
+    end = time.monotonic() + timeout_s
+    while not done():
+        if time.monotonic() > end:
+            return False
+        app.processEvents()
+        time.sleep(0.002)
+    return True
+
+
 def soak_gui(n: int, model_dir: Path | None, seed: int = 0) -> dict:
-    """n random vertex drags through the main window's document (needs a display)."""
+    """n random drags through the main window's document, the worker turning each into a
+    mesh as in the app (needs a display): refused edits must leave the document as it was,
+    every mesh on screen must be finite, RSS must not creep."""
     from PySide6.QtWidgets import QApplication
 
     from app.main_window import MainWindow
@@ -89,8 +103,20 @@ def soak_gui(n: int, model_dir: Path | None, seed: int = 0) -> dict:
     app = QApplication.instance() or QApplication([])
     w = MainWindow()
     w.show()
+    loaded = []
+    w.model_ready.connect(loaded.append)
+    if not _wait(app, lambda: bool(loaded) or w.model is not None, 120):
+        raise AssertionError("the model did not load within 120 s")
+    shown = []
+    w.mesh_ready.connect(shown.append)
+
+    def check_screen() -> None:
+        m = w.current_mesh
+        if m is not None and not np.all(np.isfinite(m.mesh.vertices)):
+            raise AssertionError("a non-finite mesh reached the viewport")
+
     rng = np.random.default_rng(seed)
-    start = rss_mb()
+    start = None
     refused = 0
     for i in range(n):
         before = w.doc.pattern
@@ -99,10 +125,17 @@ def soak_gui(n: int, model_dir: Path | None, seed: int = 0) -> dict:
             assert w.doc.pattern is before, "a refused edit changed the document"
         if i % 5 == 0:
             app.processEvents()
+            check_screen()
+        if i == min(100, n - 1):
+            start = rss_mb()
+    if not _wait(app, w.worker.is_idle, 60):
+        raise AssertionError("the worker did not finish the last mesh within 60 s")
     app.processEvents()
+    check_screen()
     end = rss_mb()
     w.close()
-    return {"gui_edits": n, "gui_refused": refused, "gui_rss_growth_mb": round(end - start, 1)}
+    return {"gui_edits": n, "gui_refused": refused, "gui_meshes_shown": len(shown),
+            "gui_rss_growth_mb": round(end - (start or end), 1)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -110,7 +143,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", type=Path, help="model folder (default: assets/model)")
     ap.add_argument("--edits", type=int, default=5000)
-    ap.add_argument("--gui", type=int, default=0, help="edits through the GUI (needs a display)")
+    ap.add_argument("--gui", type=int, default=None,
+                    help="edits through the GUI (default 500 when there is a display, e.g. "
+                         "under xvfb-run; 0 skips them)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     import torch
@@ -122,14 +157,17 @@ def main(argv: list[str] | None = None) -> int:
     model = GarmentModel.from_run(args.model or MODEL_DIR)
     patterns = [templates.default_pattern(t) for t in templates.BASE_TYPES]
     out = soak_model(model, patterns, args.edits)
-    if args.gui:
-        out.update(soak_gui(args.gui, args.model))
+    gui = args.gui if args.gui is not None else (500 if os.environ.get("DISPLAY") else 0)
+    if gui:
+        out.update(soak_gui(gui, args.model))
+    elif args.gui is None:
+        out["gui_edits"] = "skipped: no display (run under xvfb-run for the GUI soak)"
     if args.json:
         print(json.dumps(out))
     else:
         for k, v in out.items():
             print(f"{k:>20}: {v}")
-        ok = out["rss_growth_mb"] <= 50
+        ok = out["rss_growth_mb"] <= 50 and out.get("gui_rss_growth_mb", 0) <= 50
         print("RSS growth target (≤ 50 MB from edit 100):", "met" if ok else "MISSED")
     return 0
 
