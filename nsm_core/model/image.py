@@ -165,19 +165,21 @@ def composite(views: torch.Tensor, background: torch.Tensor) -> torch.Tensor:
 
 def augment(views: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
     """Train-time augmentation of premultiplied views (B, 4, R, R) uint8 → RGB (B, 3, R, R)
-    in [0, 1]: scale ×0.93–1.07 and shift ±4 % of the frame (the camera's distance and
-    aim), brightness ×0.75–1.25 and contrast on the garment and body, a random background
-    colour (a third of them white, as the app's renders), a little pixel noise."""
+    in [0, 1]: scale ×0.99–1.01 and shift ±2 % of the frame (the camera's aim),
+    brightness ×0.75–1.25 and a tint on the garment and body, a random background colour
+    (half of them white, as the app's renders), a little pixel noise. Scale is kept
+    small on purpose: garment size is what γ encodes, and ±7 % scale jitter (the first
+    try) left E's coefficient error near that of predicting the mean."""
     b = len(views)
     x = views.float() / 255
 
     def u(lo, hi, *shape):
         return lo + (hi - lo) * torch.rand(*shape, generator=gen)
 
-    s = u(0.93, 1.07, b)
+    s = u(0.99, 1.01, b)
     theta = torch.zeros(b, 2, 3)
     theta[:, 0, 0] = theta[:, 1, 1] = 1 / s
-    theta[:, :, 2] = u(-0.04, 0.04, b, 2)
+    theta[:, :, 2] = u(-0.02, 0.02, b, 2)
     grid = nn.functional.affine_grid(theta, list(x.shape), align_corners=False)
     x = nn.functional.grid_sample(x, grid, align_corners=False, padding_mode="zeros")
     bright = u(0.75, 1.25, b, 1, 1, 1)
@@ -185,7 +187,7 @@ def augment(views: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
     rgb = (x[:, :3] * bright * tint).clamp(0, 1)
     rgb = torch.minimum(rgb, x[:, 3:])  # stay premultiplied
     bg = torch.rand(b, 3, generator=gen)
-    bg[torch.rand(b, generator=gen) < 1 / 3] = 1.0
+    bg[torch.rand(b, generator=gen) < 0.5] = 1.0
     out = composite(torch.cat([rgb, x[:, 3:]], 1), bg)
     out = out + 0.02 * torch.randn(out.shape, generator=gen)
     return out.clamp(0, 1)
@@ -226,14 +228,18 @@ class ImageSet:
 
     def train_batches(self, batch: int, gen: torch.Generator, max_steps: int | None = None
                       ) -> Iterator[tuple[torch.Tensor, torch.Tensor]]:
-        """Shuffled, augmented batches: one random view per garment."""
+        """Shuffled, augmented batches: per garment view 0 (the app's camera and colours)
+        half of the time, else one of the jittered views."""
         order = torch.randperm(len(self), generator=gen).tolist()
         for step, idx in enumerate(batched(len(self), batch, order)):
             if max_steps is not None and step >= max_steps:
                 break
-            v = torch.stack([self.views[i][int(torch.randint(len(self.views[i]), (1,),
-                                                                 generator=gen))]
-                             for i in idx])
+            pick = []
+            for i in idx:
+                n = len(self.views[i])
+                other = int(torch.randint(1, max(n, 2), (1,), generator=gen)) % n
+                pick.append(0 if float(torch.rand(1, generator=gen)) < 0.5 else other)
+            v = torch.stack([self.views[i][k] for i, k in zip(idx, pick, strict=True)])
             yield normalise(augment(v, gen)), self.gamma[idx]
 
     def test_batches(self, batch: int) -> Iterator[tuple[torch.Tensor, torch.Tensor]]:
