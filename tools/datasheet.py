@@ -9,16 +9,29 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 
+GAP_S = 900  # a pause this long between shard writes separates two build runs
+
+
 def throughput(root: Path) -> tuple[float, float]:
-    """(attempted garments per hour, hours) measured from shard write times of this build."""
+    """(attempted garments per hour, hours building) from the shard write times: runs of
+    shard writes with no pause over GAP_S (a build interrupted and resumed in a later
+    session) are timed separately and summed."""
     from nsm_core.data.shards import read_meta
 
     shards = sorted(root.glob("shard_*.npz"), key=lambda p: p.stat().st_mtime)
-    if len(shards) < 2:
-        return float("nan"), 0.0
-    n = sum(len(read_meta(s)) for s in shards[1:])
-    hours = (shards[-1].stat().st_mtime - shards[0].stat().st_mtime) / 3600
-    return n / hours if hours > 0 else float("nan"), hours
+    n, seconds = 0, 0.0
+    for prev, cur in zip(shards, shards[1:]):
+        gap = cur.stat().st_mtime - prev.stat().st_mtime
+        if gap <= GAP_S:
+            n += len(read_meta(cur))
+            seconds += gap
+    hours = seconds / 3600
+    return (n / hours if hours > 0 else float("nan")), hours
+
+
+def target(info: dict, types) -> int:
+    """The --per-type that a set of types was built to: its smallest accepted count."""
+    return min(c["accepted"] for t, c in info["types"].items() if t in types)
 
 
 def render(root: Path) -> str:
@@ -70,10 +83,12 @@ def render(root: Path) -> str:
         "its drape.", "",
         "## Reproduce", "",
         "```bash",
-        f".venv/bin/nsm dataset build --out {root.relative_to(REPO)} --per-type 30 "
-        f"--types all --workers 2 --edge-length {build['edge_length']}",
-        f".venv/bin/nsm dataset build --out {root.relative_to(REPO)} --per-type 200 "
-        f"--types base --workers 2 --edge-length {build['edge_length']}",
+        f".venv/bin/nsm dataset build --out {root.relative_to(REPO)} --per-type "
+        f"{target(info, UNSEEN_TYPES)} --types all --workers 2 "
+        f"--edge-length {build['edge_length']}",
+        f".venv/bin/nsm dataset build --out {root.relative_to(REPO)} --per-type "
+        f"{target(info, BASE_TYPES)} --types base --workers 2 "
+        f"--edge-length {build['edge_length']}",
         "```", "",
         "Both commands resume: a killed run redoes at most the shards that were in flight. "
         "Each garment's design comes from its own seed, so the same garments come out "
