@@ -29,7 +29,6 @@ from .pipeline import MODEL_DIR, GarmentModel, MeshResult
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".webp")
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".stl", ".off")
-N_POINTS = 2048  # points sampled from an input mesh
 SHOULDER_TOP = 146.0  # cm: the top of our tees and jackets (shoulder seam on the body)
 
 
@@ -207,13 +206,15 @@ class Reconstructor:
         shift = self._first_guess_shift(mesh) if align else None
         if shift is not None:
             mesh.apply_translation(shift)
-        rec = self.from_points(sample_points(mesh, N_POINTS, seed))
+        n = self.pointnet.config.points  # as many as it saw in training (max pooling)
+        rec = self.from_points(sample_points(mesh, n, seed))
         if shift is not None:  # once more, with the predicted garment as the reference
             more = _match_shift(mesh.bounds, rec.result.readout.mesh.bounds)
             if np.linalg.norm(more) > 0.5:
                 mesh.apply_translation(more)
                 shift = shift + more
-                rec = self.from_points(sample_points(mesh, N_POINTS, seed))
+                n = self.pointnet.config.points  # as many as it saw in training (max pooling)
+        rec = self.from_points(sample_points(mesh, n, seed))
         shift = np.zeros(3) if shift is None else shift
         rec.input_mesh, rec.shift, rec.scale = mesh, shift, scale
         if score:
@@ -289,11 +290,11 @@ def evaluate_reconstruction(rc: Reconstructor, dataset, task: str, split: str = 
                             seed: int = 0) -> dict:
     """The paper's Table 1 layout for single-view (`image`: view 0 of each garment's
     training renders, the app's front camera, on white) or point-cloud reconstruction
-    (`pointcloud`: N_POINTS sampled on the draped mesh), scored against the draped ground
-    truth like `nsm eval` (Chamfer, P2S, MGLE, cm), plus the presence accuracy: `presence`
-    (H's thresholded vector is exactly right), `combination` (the chosen supported
-    combination is the true one), per-group accuracy, and the mean |γ − γ̂| over the
-    coefficients of the true groups."""
+    (`pointcloud`: as many points as the PointNet trained on, sampled on the drape),
+    scored against the draped ground truth like `nsm eval` (Chamfer, P2S, MGLE, cm),
+    plus the presence accuracy: `presence` (H's thresholded vector is exactly right),
+    `combination` (the chosen supported combination is the true one), per-group
+    accuracy, and the mean |γ − γ̂| over the coefficients of the true groups."""
     import time
 
     from tqdm import tqdm

@@ -67,6 +67,8 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=256, help="image size ('training')")
     ap.add_argument("--limit", type=int, default=None,
                     help="at most N garments per type ('training')")
+    ap.add_argument("--split", default=None, choices=("train", "test"),
+                    help="only this split ('training'; e.g. the test split first)")
     ap.add_argument("--types", default=None,
                     help="garment types for 'training' (default: all; base, unseen or a list)")
     args = ap.parse_args()
@@ -79,7 +81,8 @@ def main() -> None:
         from nsm_core.templates import resolve_types
 
         types = resolve_types(args.types) if args.types else None
-        n = render_training_images(args.data, args.size, args.views, types, args.limit)
+        n = render_training_images(args.data, args.size, args.views, types, args.limit,
+                                   split=args.split)
         print(f"rendered {n} garments into {args.data}/renders_{args.size}")
         return
     elif args.what == "garment":
@@ -205,7 +208,7 @@ def training_views(garment_id: str, n_views: int, n_panels: int):
 
 def render_training_images(root: Path, size: int = 256, n_views: int = 4,
                            types: list[str] | None = None, limit: int | None = None,
-                           progress: bool = True) -> int:
+                           progress: bool = True, split: str | None = None) -> int:
     """Render every accepted garment of the dataset at `root` for `nsm train-image`:
     `n_views` RGBA views (alpha 0 = background, composited on random colours at train
     time) per garment into ROOT/renders_<size>/<id>.npz (nsm_core.model.image reads
@@ -221,7 +224,7 @@ def render_training_images(root: Path, size: int = 256, n_views: int = 4,
 
     ds = GarmentDataset(root)
     body = load_body("display")
-    recs = select_records(ds, None, types, limit)
+    recs = select_records(ds, split, types, limit)
     todo = [r for r in recs if not render_is_complete(render_file(root, r.id, size), n_views)]
     for rec in tqdm(todo, desc="rendering", unit="garment", disable=not progress):
         g = ds.load(rec)
