@@ -123,9 +123,11 @@ def soak_gui(n: int, model_dir: Path | None, seed: int = 0) -> dict:
         if not w.doc.edit(random_edit(before, rng), "soak edit"):
             refused += 1
             assert w.doc.pattern is before, "a refused edit changed the document"
-        if i % 5 == 0:
-            app.processEvents()
-            check_screen()
+        # Like a user who pauses between drags: each edit's mesh reaches the viewport.
+        if not _wait(app, w.worker.is_idle, 60):
+            raise AssertionError(f"edit {i}: no mesh within 60 s")
+        app.processEvents()
+        check_screen()
         if i == min(100, n - 1):
             start = rss_mb()
     if not _wait(app, w.worker.is_idle, 60):

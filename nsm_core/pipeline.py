@@ -19,6 +19,7 @@ import torch
 
 from .encoding import PCAEncoder
 from .errors import ModelFileError, PatternError
+from .memory import Trimmer
 from .model.decoder import Decoder
 from .panels import Registry, load_registry, slots_of
 from .pattern.geometry import panel_outline
@@ -77,6 +78,7 @@ class GarmentModel:
         self._slot_index = {s: i for i, s in enumerate(self.registry.slot_names)}
         if threads is not None:
             torch.set_num_threads(threads)
+        self._trimmer = Trimmer()
 
     @classmethod
     def from_run(cls, folder: str | Path, threads: int | None = None) -> GarmentModel:
@@ -148,6 +150,7 @@ class GarmentModel:
         t3 = time.perf_counter()
         ro = readout(pattern, maps, mask_maps, self.frames)
         t4 = time.perf_counter()
+        self._trimmer.tick()
         ms = {"encode_ms": (t1 - t0) * 1e3, "decode_ms": (t2 - t1) * 1e3,
               "masks_ms": (t3 - t2) * 1e3, "readout_ms": (t4 - t3) * 1e3,
               "total_ms": (t4 - t0) * 1e3}

@@ -41,6 +41,7 @@ from .uv.maps import bilinear_taps
 MIN_EDGE_SAMPLES = 3
 EXTEND_REACH = 3  # texels (L1 distance / 2): how far past the mask the slope is used
 SEAM_BLEND_CM = 4.0  # σ of the falloff that carries seam closure into a panel
+BLEND_CUTOFF = 1e-3  # relative weight below which a seam vertex does not move a vertex
 
 
 @dataclass
@@ -80,7 +81,7 @@ class _Extension:
     offset: tuple[np.ndarray, np.ndarray]
 
 
-_PLANS: LRU[_Extension | None] = LRU(256)
+_PLANS: LRU[_Extension | None] = LRU(64)
 
 
 def _extension_plan(mask: np.ndarray) -> _Extension | None:
@@ -103,6 +104,7 @@ def _extension_plan(mask: np.ndarray) -> _Extension | None:
         left = np.maximum(c - 1, 0)
         down = np.minimum(r + 1, res - 1)
         up = np.maximum(r - 1, 0)
+        ri, ci = ri.astype(np.int32), ci.astype(np.int32)  # kept per mask: half the memory
         return _Extension(ri, ci, (br, bc), (r, c), np.where(mask[r, right], right, c),
                           np.where(mask[r, left], left, c), np.where(mask[down, c], down, r),
                           np.where(mask[up, c], up, r), (dr[br, bc], dc[br, bc]))
@@ -130,36 +132,30 @@ def extend_first_order(pos_map: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return out
 
 
-_STENCILS: LRU[tuple[np.ndarray, np.ndarray]] = LRU(256)
-
-
 def extension_stencils(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """`extend_first_order` as per-texel stencils: flat source texels (R², 5) and weights
     (R², 5) such that the extended map at texel t is Σ_k w[t, k] · map[src[t, k]] — the
     extension is linear in the map, so a readout can fold it into its lookups."""
-    def compute() -> tuple[np.ndarray, np.ndarray]:
-        res = mask.shape[0]
-        n = res * res
-        src = np.zeros((n, 5), dtype=np.int64)
-        w = np.zeros((n, 5))
-        plan = _extension_plan(mask)
-        w[:, 0] = 1.0
-        if plan is None:
-            src[:, 0] = np.arange(n)
-            return src, w
-        src[:, 0] = (plan.ri * res + plan.ci).ravel()
-        (br, bc), (r, c), (dr, dc) = plan.band, plan.src, plan.offset
-        at = br * res + bc
-        sx = dc / np.maximum(plan.right - plan.left, 1)
-        sy = dr / np.maximum(plan.down - plan.up, 1)
-        for k, (col, val) in enumerate(((r * res + plan.right, sx), (r * res + plan.left, -sx),
-                                        (plan.down * res + c, sy), (plan.up * res + c, -sy)),
-                                       start=1):
-            src[at, k] = col
-            w[at, k] = val
+    res = mask.shape[0]
+    n = res * res
+    src = np.zeros((n, 5), dtype=np.int64)
+    w = np.zeros((n, 5))
+    plan = _extension_plan(mask)
+    w[:, 0] = 1.0
+    if plan is None:
+        src[:, 0] = np.arange(n)
         return src, w
-
-    return _STENCILS.get((mask.shape, mask.tobytes()), compute)
+    src[:, 0] = (plan.ri.astype(np.int64) * res + plan.ci).ravel()
+    (br, bc), (r, c), (dr, dc) = plan.band, plan.src, plan.offset
+    at = br * res + bc
+    sx = dc / np.maximum(plan.right - plan.left, 1)
+    sy = dr / np.maximum(plan.down - plan.up, 1)
+    for k, (col, val) in enumerate(((r * res + plan.right, sx), (r * res + plan.left, -sx),
+                                    (plan.down * res + c, sy), (plan.up * res + c, -sy)),
+                                   start=1):
+        src[at, k] = col
+        w[at, k] = val
+    return src, w
 
 
 def lookup_operator(texel: np.ndarray, mask: np.ndarray) -> csr_matrix:
@@ -171,7 +167,10 @@ def lookup_operator(texel: np.ndarray, mask: np.ndarray) -> csr_matrix:
     cols = src[idx].reshape(len(idx), -1)  # (N, 4·5)
     vals = (w[:, :, None] * sw[idx]).reshape(len(idx), -1)
     indptr = np.arange(0, cols.size + 1, cols.shape[1])
-    return csr_matrix((vals.ravel(), cols.ravel(), indptr), shape=(len(idx), res * res))
+    op = csr_matrix((vals.ravel(), cols.ravel(), indptr), shape=(len(idx), res * res))
+    op.sum_duplicates()  # most texels are inside the mask: one entry, four zeros
+    op.eliminate_zeros()
+    return op
 
 
 def _mirror(points: np.ndarray, mirrored: bool) -> np.ndarray:
@@ -237,7 +236,7 @@ def _panel_mesh(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.nd
     if len(t["vertices"]) != len(verts):
         # Triangle added Steiner points on crossing segments: keep its vertex list.
         verts = t["vertices"]
-    faces = t["triangles"].astype(np.int64)
+    faces = t["triangles"].astype(np.int32)  # memoised per panel: half the memory
     # Wind faces like the panel loop (outward normals for CCW-from-outside loops).
     v = verts[faces]
     e1, e2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
@@ -248,17 +247,18 @@ def _panel_mesh(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.nd
     return verts, faces, edge_idx
 
 
-_PANELS: LRU[tuple] = LRU(256)
+_PANELS: LRU[tuple] = LRU(128)
 
 
 @dataclass(frozen=True)
 class _SeamBlend:
     """How seam closure reaches into one panel: its stitched boundary vertices `seam`,
-    the vertices `rows` near them, and weights (len(rows), len(seam)) (panel-local ids)."""
+    the vertices `rows` near them, and sparse weights (len(rows), len(seam)) (panel-local
+    ids)."""
 
     seam: np.ndarray
     rows: np.ndarray
-    weights: np.ndarray
+    weights: csr_matrix
 
 
 def _seam_blend(verts2: np.ndarray, edge_idx: list[np.ndarray], stitched: tuple[int, ...],
@@ -267,7 +267,7 @@ def _seam_blend(verts2: np.ndarray, edge_idx: list[np.ndarray], stitched: tuple[
     a falloff in the distance to the nearest one: 1 at the seam, 0 far inside the panel."""
     if not stitched:
         empty = np.zeros(0, dtype=np.int64)
-        return _SeamBlend(empty, empty, np.zeros((0, 0)))
+        return _SeamBlend(empty, empty, csr_matrix((0, 0), dtype=np.float32))
     seam = np.unique(np.concatenate([edge_idx[i] for i in stitched]))
     others = np.setdiff1d(np.arange(len(verts2)), seam)
     a, b = verts2[others], verts2[seam]
@@ -276,7 +276,8 @@ def _seam_blend(verts2: np.ndarray, edge_idx: list[np.ndarray], stitched: tuple[
     near = dmin2 < (3.0 * sigma) ** 2
     g = np.exp(-(d2[near] - dmin2[near, None]) / (2 * sigma ** 2))  # shifted: no underflow
     w = g / g.sum(axis=1, keepdims=True) * np.exp(-dmin2[near] / (2 * sigma ** 2))[:, None]
-    return _SeamBlend(seam, others[near], w)
+    w[w < BLEND_CUTOFF * w.max(axis=1, keepdims=True)] = 0.0  # memoised per panel: keep it small
+    return _SeamBlend(seam, others[near], csr_matrix(w.astype(np.float32)))
 
 
 def _prepared_panel(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.ndarray,
@@ -378,7 +379,7 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
         pmap = np.asarray(maps[a.slot])
         pos = lookup @ pmap.reshape(-1, pmap.shape[-1]).astype(np.float64)
         all_v.append(pos)
-        all_f.append(faces + offset)
+        all_f.append(faces.astype(np.int64) + offset)
         pid.append(np.full(len(pos), names.index(name)))
         sid.append(np.full(len(pos), slot_index[a.slot]))
         uvs.append(verts2)
