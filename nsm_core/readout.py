@@ -41,7 +41,7 @@ from .uv.maps import bilinear_taps
 MIN_EDGE_SAMPLES = 3
 EXTEND_REACH = 3  # texels (L1 distance / 2): how far past the mask the slope is used
 SEAM_BLEND_CM = 4.0  # σ of the falloff that carries seam closure into a panel
-BLEND_CUTOFF = 1e-3  # relative weight below which a seam vertex does not move a vertex
+BLEND_NEIGHBOURS = 12  # stitched vertices whose moves a vertex follows
 
 
 @dataclass
@@ -274,10 +274,18 @@ def _seam_blend(verts2: np.ndarray, edge_idx: list[np.ndarray], stitched: tuple[
     d2 = np.maximum((a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * a @ b.T, 0.0)
     dmin2 = d2.min(axis=1)
     near = dmin2 < (3.0 * sigma) ** 2
-    g = np.exp(-(d2[near] - dmin2[near, None]) / (2 * sigma ** 2))  # shifted: no underflow
-    w = g / g.sum(axis=1, keepdims=True) * np.exp(-dmin2[near] / (2 * sigma ** 2))[:, None]
-    w[w < BLEND_CUTOFF * w.max(axis=1, keepdims=True)] = 0.0  # memoised per panel: keep it small
-    return _SeamBlend(seam, others[near], csr_matrix(w.astype(np.float32)))
+    d2, dmin2 = d2[near], dmin2[near]
+    # Memoised per panel, so keep it small: the BLEND_NEIGHBOURS nearest stitched vertices
+    # of each vertex carry nearly all of its Gaussian weight.
+    k = min(BLEND_NEIGHBOURS, len(seam))
+    cols = np.argpartition(d2, k - 1, axis=1)[:, :k]
+    dk = np.take_along_axis(d2, cols, axis=1)
+    g = np.exp(-(dk - dmin2[:, None]) / (2 * sigma ** 2))  # shifted: no underflow
+    w = g / g.sum(axis=1, keepdims=True) * np.exp(-dmin2 / (2 * sigma ** 2))[:, None]
+    n = len(w)
+    weights = csr_matrix((w.astype(np.float32).ravel(), cols.astype(np.int32).ravel(),
+                          np.arange(0, n * k + 1, k)), shape=(n, len(seam)))
+    return _SeamBlend(seam, others[near], weights)
 
 
 def _prepared_panel(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.ndarray,
