@@ -3,13 +3,17 @@
 Every edit allocates and frees many medium-sized arrays (maps, meshes, sparse operators);
 glibc keeps the freed pages in its heap, fragmented, so a live-editing process's RSS
 crept up by ~35 MB per 1,000 edits although its Python objects did not grow.
-`malloc_trim(0)` now and then returns them (measured: `benchmarks/soak.py`).
+`malloc_trim(0)` now and then returns them (measured: `benchmarks/soak.py`). Before it,
+a full garbage collection: a read-out trimesh holds reference cycles (its caches), so
+meshes the app has replaced wait for Python's rarely-run oldest generation — ~20 of them,
+40 MB, in the GUI soak.
 """
 
 from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import gc
 from functools import lru_cache
 
 TRIM_EVERY = 32  # edits between trims (a trim costs 0–5 ms)
@@ -44,9 +48,16 @@ class Trimmer:
     def __init__(self, every: int = TRIM_EVERY):
         self.every = int(every)
         self.count = 0
+        self.frozen = False
 
     def tick(self) -> None:
-        """Count one unit of work; trim when it is the every-th."""
+        """Count one unit of work; collect garbage and trim when it is the every-th."""
         self.count += 1
         if self.count % self.every == 0:
+            gc.collect()
+            if not self.frozen:
+                # What lives now (modules, the model, Qt/VTK wrappers) lives on: leave it out
+                # of later collections, which then take ~1 ms instead of ~90.
+                gc.freeze()
+                self.frozen = True
             release_free_memory()
