@@ -97,8 +97,7 @@ def fit_circle(p0: np.ndarray, p1: np.ndarray, mid: np.ndarray) -> tuple[float, 
     r = float(np.hypot(*(c - p0)))
     side_c = cross(chord, c - p0)
     large = bool(side_c * side_mid > 0)  # centre and arc on the same side: more than half
-    centre_on_right = side_c < 0
-    return (r, large, bool(centre_on_right != large))
+    return (r, large, bool(side_mid < 0))  # `right`: the arc bulges right (geometry.arc_geometry)
 
 
 def _refit_edge(panel: Panel, edge: Edge, q: np.ndarray, s: np.ndarray) -> None:

@@ -44,6 +44,10 @@ def arc_geometry(p0: np.ndarray, p1: np.ndarray, radius: float, large_arc: bool,
                  right: bool) -> tuple[np.ndarray, float, float, float]:
     """Centre (2,), radius, start angle and signed sweep (rad) of a circular-arc edge.
 
+    GarmentCode's convention (its `CircleEdge.as_radius_flag`): `right` says the arc
+    bulges to the right of start→end, i.e. its mid-point lies at a negative relative
+    y; it is SVG's sweep flag in y-up coordinates (counter-clockwise when set). The
+    small arc's centre is then on the left, the large arc's on the right.
     A radius shorter than half the chord is raised to it (a half circle), as SVG does.
     """
     chord = p1 - p0
@@ -51,15 +55,14 @@ def arc_geometry(p0: np.ndarray, p1: np.ndarray, radius: float, large_arc: bool,
     r = max(float(radius), d / 2)
     h = np.sqrt(max(r * r - d * d / 4, 0.0))
     right_normal = np.array([chord[1], -chord[0]]) / d if d > 0 else np.zeros(2)
-    # Clockwise traversal when `right`; the small arc then has its centre on the right.
-    centre_on_right = right != large_arc
+    centre_on_right = right == large_arc
     c = (p0 + p1) / 2 + (h if centre_on_right else -h) * right_normal
     a0 = np.arctan2(*(p0 - c)[::-1])
     a1 = np.arctan2(*(p1 - c)[::-1])
     if right:
-        sweep = -((a0 - a1) % (2 * np.pi))
-    else:
         sweep = (a1 - a0) % (2 * np.pi)
+    else:
+        sweep = -((a0 - a1) % (2 * np.pi))
     return c, r, float(a0), float(sweep)
 
 

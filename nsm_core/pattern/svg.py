@@ -50,8 +50,9 @@ def _edge_path(p: Panel, i: int, off: np.ndarray, first: bool) -> str:
     if e.kind == "circle":
         r, large, right = e.control
         r = max(float(r), float(np.linalg.norm(end - start)) / 2)
-        # y is flipped for SVG: a clockwise arc in pattern space keeps sweep-flag 1.
-        return s + f"A {r:.3f},{r:.3f} 0 {int(large)} {int(right)} {f(end)}"
+        # `right` is the sweep flag in y-up pattern space; SVG's y points down, which
+        # mirrors the turning sense, so the flag flips.
+        return s + f"A {r:.3f},{r:.3f} 0 {int(large)} {int(not right)} {f(end)}"
     return s + f"L {f(end)}"
 
 

@@ -54,17 +54,33 @@ def test_circle_arc_radius_and_side():
     p0, p1 = np.array([0.0, 0.0]), np.array([10.0, 0.0])
     c, r, _, sweep = arc_geometry(p0, p1, 5.0, False, True)
     np.testing.assert_allclose(c, [5.0, 0.0], atol=1e-9)
-    assert r == 5.0 and sweep == pytest.approx(-np.pi)
-    # Centre on the right (−y) for a small clockwise arc: the arc bulges to the left (+y).
+    assert r == 5.0 and sweep == pytest.approx(np.pi)
+    # GarmentCode: `right` bulges the arc to the right of start→end (−y here), its small
+    # arc turning counter-clockwise about a centre on the left (+y).
     c, r, _, sweep = arc_geometry(p0, p1, 10.0, False, True)
-    assert c[1] < 0 and sweep < 0
+    assert c[1] > 0 and sweep > 0
     p = Panel("c", np.array([[0, 0], [10, 0]]), [Edge(0, 1, "circle", (10.0, False, True)),
                                                  Edge(1, 0)])
     pts = sample_edge(p, p.edges[0], 21)
-    assert pts[10, 1] > 0
+    assert pts[10, 1] < 0
     np.testing.assert_allclose(np.linalg.norm(pts - c, axis=1), 10.0, atol=1e-9)
     large = Panel("c", p.vertices, [Edge(0, 1, "circle", (10.0, True, True)), Edge(1, 0)])
     assert edge_length(large, large.edges[0]) > 2 * edge_length(p, p.edges[0])
+    assert sample_edge(large, large.edges[0], 21)[10, 1] < -10  # the large arc too
+
+
+@pytest.mark.parametrize("large", [False, True])
+@pytest.mark.parametrize("right", [False, True])
+def test_circle_arc_side_matches_garmentcode_control_point(large, right):
+    # GarmentCode stores an arc by its mid-point (0.5, cy) relative to the edge and writes
+    # right = cy < 0, large = |cy| > relative radius: rebuild both from the sampled arc.
+    p0, p1 = np.array([3.0, 1.0]), np.array([-5.0, 7.0])  # not axis-aligned on purpose
+    p = Panel("c", np.array([p0, p1]), [Edge(0, 1, "circle", (9.0, large, right)), Edge(1, 0)])
+    mid = sample_edge(p, p.edges[0], 41)[20]
+    cx, cy = abs_to_rel(p0, p1, mid)
+    assert cx == pytest.approx(0.5, abs=1e-6)
+    assert (cy < 0) == right
+    assert (abs(cy) > 9.0 / np.linalg.norm(p1 - p0)) == large
 
 
 def test_outline_is_closed_without_duplicates():
