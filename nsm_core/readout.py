@@ -31,10 +31,12 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .clearance import CLEARANCE_CM, SafetyReport, safety_net
 from .lru import LRU
 from .panels import slots_of
-from .pattern.geometry import edge_length, sample_edge
+from .pattern.geometry import edge_length, sample_edge, signed_area, wind_faces
 from .pattern.model import EdgeRef, SewingPattern
+from .pattern.stitching import sample_counts, stitch_reversed
 from .uv.frames import SlotFrame, is_mirrored, load_frames
 from .uv.maps import bilinear_taps
 
@@ -49,7 +51,9 @@ class ReadoutMesh:
     """The read-out garment: `mesh` (trimesh, cm) plus per-vertex `panel_id` (V,),
     `slot_id` (V,) (index into registry slot order), `uv` (V, 2) panel-local pattern cm,
     `seam_pairs` (K, 2) vertex index pairs that a stitch joins, and `raw_seam_gaps` (K,)
-    cm: each pair's distance before seam closure (None when it was not closed)."""
+    cm: each pair's distance before seam closure (None when it was not closed); `normals`
+    (V, 3) smooth shading normals (also the mesh's `vertex_normals`) and `safety` what the
+    safety net (`nsm_core.clearance`) changed, when it ran."""
 
     mesh: trimesh.Trimesh
     panel_id: np.ndarray
@@ -58,6 +62,8 @@ class ReadoutMesh:
     seam_pairs: np.ndarray
     panel_names: list[str]
     raw_seam_gaps: np.ndarray | None = None
+    normals: np.ndarray | None = None
+    safety: SafetyReport | None = None
 
 
 @lru_cache(maxsize=8)
@@ -189,15 +195,8 @@ def _edge_lengths(panel) -> tuple[float, ...]:
 
 def _edge_counts(pattern: SewingPattern, spacing: float) -> dict[EdgeRef, int]:
     """Boundary samples per edge (endpoints included): equal across each stitch."""
-    counts = {}
-    for name, p in pattern.panels.items():
-        for i, length in enumerate(_edge_lengths(p)):
-            counts[EdgeRef(name, i)] = max(MIN_EDGE_SAMPLES,
-                                           int(np.ceil(length / spacing)) + 1)
-    for s in pattern.stitches:
-        n = max(counts[s.a], counts[s.b])
-        counts[s.a] = counts[s.b] = n
-    return counts
+    return sample_counts(pattern, spacing, MIN_EDGE_SAMPLES, every_edge=True,
+                         lengths=_edge_lengths)
 
 
 def _panel_mesh(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.ndarray,
@@ -238,12 +237,7 @@ def _panel_mesh(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.nd
         verts = t["vertices"]
     faces = t["triangles"].astype(np.int32)  # memoised per panel: half the memory
     # Wind faces like the panel loop (outward normals for CCW-from-outside loops).
-    v = verts[faces]
-    e1, e2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
-    area = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    ccw = np.sum(bnd[:, 0] * np.roll(bnd[:, 1], -1) - np.roll(bnd[:, 0], -1) * bnd[:, 1]) > 0
-    flip = (area < 0) if ccw else (area > 0)
-    faces[flip] = faces[flip][:, ::-1]
+    faces = wind_faces(verts, faces, signed_area(bnd) > 0)
     return verts, faces, edge_idx
 
 
@@ -302,8 +296,10 @@ def _prepared_panel(pattern: SewingPattern, name: str, frame: SlotFrame, mask: n
         verts2, faces, edge_idx = _panel_mesh(pattern, name, frame, mask, counts, grid_step,
                                               mirrored)
         tex = frame.to_texel(_mirror(verts2, mirrored), mask.shape[0])
+        edges = np.unique(np.sort(faces[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1),
+                          axis=0).astype(np.int32)
         return (verts2, faces, edge_idx, lookup_operator(tex, mask),
-                _seam_blend(verts2, edge_idx, stitched))
+                _seam_blend(verts2, edge_idx, stitched), edges)
 
     key = (panel.geometry_key(), n_edge, frame, mask.shape, mask.tobytes(), grid_step,
            stitched)
@@ -348,12 +344,15 @@ def _strip(ia: np.ndarray, ib: np.ndarray) -> np.ndarray:
 
 def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str, np.ndarray],
             frames: dict[str, SlotFrame] | None = None, spacing: float | None = None,
-            grid_step: int = 1, close: bool = True) -> ReadoutMesh:
+            grid_step: int = 1, close: bool = True, safety: bool = True,
+            clearance: float | None = CLEARANCE_CM) -> ReadoutMesh:
     """One mesh (cm) from per-slot position maps (R, R, 3) and masks (R, R) of a pattern.
 
     `spacing` (cm) sets boundary sampling (default: one texel of the coarsest slot frame).
     Panels without a map are left out (with their seams). `close` closes the seams (module
-    docstring); without it the seam strips keep the width the maps give them.
+    docstring); without it the seam strips keep the width the maps give them. `safety`
+    runs the safety net after closing: spikes repaired, every vertex ≥ `clearance` cm
+    outside the body (None: no push), smooth normals (`nsm_core.clearance`).
     """
     from .panels import load_registry
 
@@ -372,7 +371,7 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
         if s.a.panel in present and s.b.panel in present:
             stitched[s.a.panel].add(s.a.edge)
             stitched[s.b.panel].add(s.b.edge)
-    all_v, all_f, pid, sid, uvs, blends = [], [], [], [], [], []
+    all_v, all_f, all_e, pid, sid, uvs, blends = [], [], [], [], [], [], []
     edge_vertices: dict[EdgeRef, np.ndarray] = {}
     offset = 0
     for name in names:
@@ -380,7 +379,7 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
             continue
         a = assign[name]
         frame = frames[a.slot]
-        verts2, faces, edge_idx, lookup, blend = _prepared_panel(
+        verts2, faces, edge_idx, lookup, blend, pedges = _prepared_panel(
             pattern, name, frame, masks[a.slot], counts, grid_step,
             tuple(sorted(stitched[name])))
         blends.append((offset, blend))
@@ -388,6 +387,7 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
         pos = lookup @ pmap.reshape(-1, pmap.shape[-1]).astype(np.float64)
         all_v.append(pos)
         all_f.append(faces.astype(np.int64) + offset)
+        all_e.append(pedges.astype(np.int64) + offset)
         pid.append(np.full(len(pos), names.index(name)))
         sid.append(np.full(len(pos), slot_index[a.slot]))
         uvs.append(verts2)
@@ -398,13 +398,12 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
         raise ValueError("no panel of the pattern has a map to read out")
     V = np.concatenate(all_v)
     seam_faces, pairs = [], []
-    for s in pattern.stitches:
+    # The pairing the training data was baked with (the box mesh's), not the prediction's.
+    for s, rev in zip(pattern.stitches, stitch_reversed(pattern), strict=True):
         if s.a not in edge_vertices or s.b not in edge_vertices:
             continue
         ia, ib = edge_vertices[s.a], edge_vertices[s.b]
-        fwd = np.linalg.norm(V[ia] - V[ib], axis=1).sum()
-        rev = np.linalg.norm(V[ia] - V[ib[::-1]], axis=1).sum()
-        if rev <= fwd:
+        if rev:
             ib = ib[::-1]
         seam_faces.append(_strip(ia, ib))
         pairs.append(np.stack([ia, ib], 1))
@@ -414,6 +413,14 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
         raw_gaps = np.linalg.norm(V[P[:, 0]] - V[P[:, 1]], axis=1)
         V = close_seams(V, P, blends)
     F = np.concatenate(all_f + seam_faces)
+    UV = np.concatenate(uvs)
+    normals, report = None, None
+    if safety:
+        # Open seams keep their gaps: only closed pairs are held together.
+        held = P if close else np.zeros((0, 2), np.int64)
+        V, normals, report = safety_net(V, F, UV, np.concatenate(all_e), held, clearance)
     mesh = trimesh.Trimesh(vertices=V, faces=F, process=False)
-    return ReadoutMesh(mesh, np.concatenate(pid), np.concatenate(sid), np.concatenate(uvs),
-                       P, names, raw_gaps)
+    if normals is not None:
+        mesh.vertex_normals = normals
+    return ReadoutMesh(mesh, np.concatenate(pid), np.concatenate(sid), UV, P, names, raw_gaps,
+                       normals, report)

@@ -22,19 +22,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import GeometryError, PatternError, StitchError
+from ..errors import GeometryError, PatternError
 from ..pattern.geometry import (
-    edge_length,
     edge_points_by_spacing,
     place_points,
     sample_edge,
     signed_area,
+    wind_faces,
 )
 from ..pattern.model import EdgeRef, Panel, SewingPattern
+from ..pattern.stitching import check_stitches, pairing_reversed, sample_counts
 
 DEFAULT_EDGE_LENGTH = 1.5  # cm, target triangle edge length
 DEFAULT_MIN_ANGLE = 25.0  # degrees, Triangle's quality bound ('q')
-_AMBIGUOUS = 0.8  # forward pairing wins only when its 3D cost is below this share of reverse
 
 
 @dataclass
@@ -157,27 +157,6 @@ class _UnionFind:
             self.parent[hi] = lo
 
 
-def _edge_counts(pattern: SewingPattern, spacing: float) -> dict[EdgeRef, int]:
-    """Sample count of every stitched edge: both sides of a stitch get the larger need."""
-    counts: dict[EdgeRef, int] = {}
-    for s in pattern.stitches:
-        n = 2
-        for ref in s.sides():
-            if ref in counts:
-                raise StitchError("edge is stitched twice", panel=ref.panel, edge=ref.edge)
-            panel = pattern.panels.get(ref.panel)
-            if panel is None:
-                raise StitchError("stitch names a missing panel", panel=ref.panel)
-            if not 0 <= ref.edge < len(panel.edges):
-                raise StitchError("stitch names a missing edge", panel=ref.panel, edge=ref.edge)
-            length = edge_length(panel, panel.edges[ref.edge])
-            n = max(n, int(np.ceil(length / spacing)) + 1)
-        if s.a == s.b:
-            raise StitchError("edge is stitched to itself", panel=s.a.panel, edge=s.a.edge)
-        counts[s.a] = counts[s.b] = n
-    return counts
-
-
 def _sample_outline(panel: Panel, name: str, counts: dict[EdgeRef, int], spacing: float
                     ) -> tuple[np.ndarray, list[np.ndarray]]:
     """Boundary points (B, 2) cm of a panel and, per edge, local indices start→end."""
@@ -222,24 +201,7 @@ def _triangulate(boundary: np.ndarray, name: str, max_area: float, min_angle: fl
     faces = np.asarray(out.get("triangles", np.zeros((0, 3))), dtype=np.int64)
     if len(faces) == 0 or len(verts) < nb or not np.allclose(verts[:nb], boundary):
         raise GeometryError("triangulation lost the outline (self-intersecting?)", panel=name)
-    a = verts[faces]
-    area2 = ((a[:, 1, 0] - a[:, 0, 0]) * (a[:, 2, 1] - a[:, 0, 1])
-             - (a[:, 1, 1] - a[:, 0, 1]) * (a[:, 2, 0] - a[:, 0, 0]))
-    faces[area2 < 0] = faces[area2 < 0][:, [0, 2, 1]]
-    return verts, faces
-
-
-def _reverse_pairing(pa: np.ndarray, pb: np.ndarray, right_wrong: bool) -> bool:
-    """Whether a[i] pairs b[n−1−i], from the placed 3D endpoints pa, pb (n, 3) cm.
-
-    The convention (reverse, or forward for a right-to-wrong seam) holds unless the
-    other pairing is clearly closer in 3D.
-    """
-    rev = np.linalg.norm(pa[0] - pb[-1]) + np.linalg.norm(pa[-1] - pb[0])
-    fwd = np.linalg.norm(pa[0] - pb[0]) + np.linalg.norm(pa[-1] - pb[-1])
-    if right_wrong:
-        return bool(rev < _AMBIGUOUS * fwd)
-    return not bool(fwd < _AMBIGUOUS * rev)
+    return verts, wind_faces(verts, faces)
 
 
 def build_box_mesh(pattern: SewingPattern, edge_length: float = DEFAULT_EDGE_LENGTH,
@@ -254,7 +216,8 @@ def build_box_mesh(pattern: SewingPattern, edge_length: float = DEFAULT_EDGE_LEN
     if not edge_length > 0:
         raise ValueError("edge_length must be positive")
     names = pattern.panel_order
-    counts = _edge_counts(pattern, edge_length)
+    check_stitches(pattern)
+    counts = sample_counts(pattern, edge_length)
     max_area = np.sqrt(3.0) / 4.0 * edge_length**2
 
     local_verts: list[np.ndarray] = []
@@ -290,7 +253,7 @@ def build_box_mesh(pattern: SewingPattern, edge_length: float = DEFAULT_EDGE_LEN
     for si, s in enumerate(pattern.stitches):
         ia = edge_idx[s.a.panel][s.a.edge] + offsets[pid[s.a.panel]]
         ib = edge_idx[s.b.panel][s.b.edge] + offsets[pid[s.b.panel]]
-        rev = _reverse_pairing(placed[ia], placed[ib], s.right_wrong)
+        rev = pairing_reversed(placed[ia], placed[ib], s.right_wrong)
         if rev:
             ib = ib[::-1]
         reversed_.append(rev)

@@ -22,14 +22,14 @@ from torch.utils.data import Dataset
 
 from ..fileio import atomic_open
 from ..panels import Registry, load_registry, slots_of
-from ..pattern.geometry import panel_outline, place_points, sample_edge
+from ..pattern.geometry import panel_outline, sample_edge
 from ..pattern.io import pattern_from_dict, pattern_to_dict
 from ..pattern.model import SewingPattern
+from ..pattern.stitching import stitch_reversed
 from ..uv.frames import SlotFrame, fit_frames, panel_points_in_frame
 
 CACHE_VERSION = 1
 STITCH_SAMPLES = 16  # paired points per stitched edge for L_int
-_AMBIGUOUS = 0.8  # as the box mesh: the other pairing must be clearly closer to win
 
 
 def frames_digest(frames: dict[str, SlotFrame]) -> str:
@@ -49,26 +49,6 @@ def frames_from_patterns(patterns: Iterable[SewingPattern], reg: Registry | None
             outlines.setdefault(a.slot, []).append(
                 panel_points_in_frame(panel, panel_outline(panel, 16)))
     return fit_frames(outlines)
-
-
-def stitch_reversed(pattern: SewingPattern) -> list[bool]:
-    """Per stitch: does a[i] pair b[n−1−i]? The box mesh's rule, from the 3D placement.
-
-    The Korosteleva convention (two counter-clockwise loops meet with opposite
-    directions; right-to-wrong seams run the same way) holds unless the placed endpoints
-    clearly say otherwise. Checked on the reference templates: no seam pairs forward.
-    """
-    out = []
-    for s in pattern.stitches:
-        pa, pb = (place_points(pattern.panels[r.panel],
-                               sample_edge(pattern.panels[r.panel],
-                                           pattern.panels[r.panel].edges[r.edge], 2))
-                  for r in s.sides())
-        rev = np.linalg.norm(pa[0] - pb[-1]) + np.linalg.norm(pa[-1] - pb[0])
-        fwd = np.linalg.norm(pa[0] - pb[0]) + np.linalg.norm(pa[-1] - pb[-1])
-        out.append(bool(rev < _AMBIGUOUS * fwd) if s.right_wrong
-                   else not bool(fwd < _AMBIGUOUS * rev))
-    return out
 
 
 def stitch_uv(pattern: SewingPattern, frames: dict[str, SlotFrame], k: int = STITCH_SAMPLES,

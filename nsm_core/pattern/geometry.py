@@ -125,8 +125,14 @@ def sample_edge(panel: Panel, edge: Edge, m: int) -> np.ndarray:
 def edge_points_by_spacing(panel: Panel, edge: Edge, spacing: float, min_points: int = 2
                            ) -> np.ndarray:
     """Arc-length-uniform points (k, 2) cm along the edge, about `spacing` cm apart."""
-    n = max(min_points, int(np.ceil(edge_length(panel, edge) / max(spacing, 1e-9))) + 1)
-    return sample_edge(panel, edge, n)
+    return sample_edge(panel, edge, edge_sample_count(edge_length(panel, edge), spacing,
+                                                      min_points))
+
+
+def edge_sample_count(length: float, spacing: float, minimum: int = 2) -> int:
+    """Points (endpoints included) that put samples at most `spacing` cm apart along an
+    edge `length` cm long, and at least `minimum`."""
+    return max(minimum, int(np.ceil(length / max(spacing, 1e-9))) + 1)
 
 
 def panel_outline(panel: Panel, points_per_edge: int = 16) -> np.ndarray:
@@ -138,6 +144,18 @@ def signed_area(polygon: np.ndarray) -> float:
     """Shoelace area, cm²; positive for a counter-clockwise (N, 2) polygon."""
     x, y = polygon[:, 0], polygon[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def wind_faces(points: np.ndarray, faces: np.ndarray, ccw: bool = True) -> np.ndarray:
+    """Faces (F, 3) of 2D `points` (N, 2) with each triangle wound counter-clockwise
+    (`ccw`) or clockwise: a wrongly wound one gets corners [0, 2, 1]; flat ones stay."""
+    a = np.asarray(points)[faces]
+    area2 = ((a[:, 1, 0] - a[:, 0, 0]) * (a[:, 2, 1] - a[:, 0, 1])
+             - (a[:, 1, 1] - a[:, 0, 1]) * (a[:, 2, 0] - a[:, 0, 0]))
+    flip = area2 < 0 if ccw else area2 > 0
+    out = faces.copy()
+    out[flip] = faces[flip][:, [0, 2, 1]]
+    return out
 
 
 def rotation_matrix(euler_xyz_deg: np.ndarray) -> np.ndarray:

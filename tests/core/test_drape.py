@@ -26,7 +26,6 @@ from nsm_core.drape import (
     seam_gap,
     simulate,
 )
-from nsm_core.drape.boxmesh import _reverse_pairing
 from nsm_core.pattern.geometry import place_points
 from nsm_core.pattern.model import Edge, EdgeRef, Panel, SewingPattern, Stitch
 
@@ -176,16 +175,6 @@ def test_box_mesh_is_deterministic():
     for name in ("vertices", "faces", "uv", "panel_id", "panel_verts", "panel_faces",
                  "stitch_pairs", "panel_vert_to_vertex"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
-
-
-def test_pairing_follows_3d_placement():
-    a = np.array([[0.0, 0, 0], [0, 10, 0]])
-    assert _reverse_pairing(a, a[::-1] + [1, 0, 0], right_wrong=False)
-    assert not _reverse_pairing(a, a + [1, 0, 0], right_wrong=False)
-    # ambiguous (equal costs): the convention decides
-    b = np.array([[5.0, 5, 0], [5, 5, 0]])
-    assert _reverse_pairing(a, b, right_wrong=False)
-    assert not _reverse_pairing(a, b, right_wrong=True)
 
 
 @pytest.mark.skipif(not REFERENCE_SKIRT.is_file(), reason="reference pattern not present")
