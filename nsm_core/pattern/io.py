@@ -119,10 +119,18 @@ def pattern_from_dict(data: Any, name: str = "pattern") -> SewingPattern:
     pat = data.get("pattern")
     if not isinstance(pat, dict):
         raise PatternFormatError("missing 'pattern' object")
-    units = props.get("units_in_meter", 100)
-    units = _number(units, "units_in_meter")
-    if not math.isfinite(units) or units <= 0:
-        raise PatternFormatError(f"units_in_meter must be positive, got {units}")
+    source: dict[str, Any] = {"units_in_meter": None, "units_inferred": False, "notes": []}
+    if "units_in_meter" in props:
+        units = _number(props["units_in_meter"], "units_in_meter")
+        if not math.isfinite(units) or units <= 0:
+            raise PatternFormatError(f"units_in_meter must be positive, got {units}")
+    else:
+        # Early generator files (2020) and hand-written ones carry no unit: a wrong guess
+        # explodes or shrinks the garment, so infer from sizes and say so, or refuse.
+        units, why = infer_units(data)
+        source["units_inferred"] = True
+        source["notes"].append(f"no properties.units_in_meter: {why}")
+    source["units_in_meter"] = units
     if props.get("curvature_coords", "relative") != "relative":
         raise PatternFormatError("only 'relative' curvature_coords are supported")
     scale = 100.0 / units
@@ -159,9 +167,66 @@ def pattern_from_dict(data: Any, name: str = "pattern") -> SewingPattern:
         parameters=params if isinstance(params, dict) else {},
         parameter_order=porder if isinstance(porder, list) else [],
         constraints=cons if isinstance(cons, dict) else {},
-        properties={k: v for k, v in props.items() if k not in ("units_in_meter",)},
+        properties={**{k: v for k, v in props.items() if k not in ("units_in_meter", SOURCE_KEY)},
+                    SOURCE_KEY: source},
         garment_type=gtype if isinstance(gtype, str) else "",
     )
+
+
+SOURCE_KEY = "nsm_source"
+"""`pattern.properties[SOURCE_KEY]`: how the file was read — `units_in_meter` (as read or
+inferred), `units_inferred`, `notes` (one line each, shown as load warnings). Never saved."""
+
+# Candidate file units (units per metre), most likely first: cm, Maya ×3 (the generator's
+# 2020 body was SMPL ×300), mm, m, inch.
+_UNIT_CANDIDATES = ((100.0, "cm"), (300.0, "Maya ×300 units (1/3 cm)"), (1000.0, "mm"),
+                    (1.0, "m"), (100.0 / 2.54, "inches"))
+# A garment for an adult, in cm: the placed pattern spans at most this (x: arms out in a
+# T-pose plus slack; y: floor to above the head; z: front to back), and its largest
+# panel is at least a hand and at most a floor-length skirt across.
+_MAX_SPAN_CM = np.array([215.0, 215.0, 160.0])
+_PANEL_EXTENT_CM = (8.0, 200.0)
+
+
+def infer_units(data: dict) -> tuple[float, str]:
+    """(units_in_meter, why) of a specification dict without `units_in_meter`, from the sizes
+    of its panels and of their 3D placement; PatternFormatError when no usual unit fits."""
+    from .geometry import rotation_matrix
+
+    pat = data.get("pattern")
+    panels = pat.get("panels") if isinstance(pat, dict) else None
+    placed, extents = [], []
+    for name, d in (panels.items() if isinstance(panels, dict) else ()):
+        try:
+            v = np.array([_vec(x, 2, "vertex", name) for x in d["vertices"]]).reshape(-1, 2)
+            t = np.array(_vec(d.get("translation", [0, 0, 0]), 3, "translation", name))
+            r = rotation_matrix(np.array(_vec(d.get("rotation", [0, 0, 0]), 3, "rotation", name)))
+        except (PatternFormatError, KeyError, TypeError, AttributeError):
+            continue  # the panel reader names what is wrong with it
+        if len(v) and np.isfinite(v).all() and np.isfinite(t).all():
+            placed.append(v @ r[:, :2].T + t)
+            extents.append(float(np.max(np.ptp(v, axis=0))))
+    if not placed or max(extents) <= 0:
+        # Nothing to measure: the reader goes on in cm and reports the real problem.
+        return 100.0, "no readable panel to infer the unit from; read as cm"
+    span = np.ptp(np.concatenate(placed), axis=0)
+    largest = max(extents)
+    for units, label in _UNIT_CANDIDATES:
+        k = 100.0 / units
+        if np.all(span * k <= _MAX_SPAN_CM) and _PANEL_EXTENT_CM[0] <= largest * k <= _PANEL_EXTENT_CM[1]:
+            return units, (f"read as {label} (units_in_meter {units:g}), the first usual unit "
+                           f"in which it fits an adult body: {span[0] * k:.0f} × {span[1] * k:.0f} × "
+                           f"{span[2] * k:.0f} cm, largest panel {largest * k:.0f} cm")
+    raise PatternFormatError(
+        "missing properties.units_in_meter, and the panel sizes fit no usual unit "
+        f"(cm, Maya ×300, mm, m, inch; placed size {span[0]:.4g} × {span[1]:.4g} × "
+        f"{span[2]:.4g} file units): add units_in_meter to the file's properties")
+
+
+def load_notes(pattern: SewingPattern) -> list[str]:
+    """One line per thing the reader had to decide for this file (e.g. inferred units)."""
+    src = pattern.properties.get(SOURCE_KEY)
+    return list(src.get("notes", [])) if isinstance(src, dict) else []
 
 
 def load_pattern(path: str | os.PathLike, validate: bool = True) -> SewingPattern:
@@ -232,7 +297,7 @@ def pattern_to_dict(pattern: SewingPattern) -> dict[str, Any]:
         if s.right_wrong:
             row.append("right_wrong")
         stitches.append(row)
-    props = dict(pattern.properties)
+    props = {k: v for k, v in pattern.properties.items() if k != SOURCE_KEY}
     props.update({"curvature_coords": "relative", "units_in_meter": 100})
     props.setdefault("normalize_panel_translation", False)
     if pattern.garment_type:
