@@ -43,6 +43,14 @@ class StitchError(PatternError):
     """A stitch names a missing panel or edge, or an edge is stitched twice."""
 
 
+class TemplateError(NSMError, ValueError):
+    """Unknown template type or parameter, a value out of range, or no valid sample."""
+
+
+class NoValidDesignError(TemplateError):
+    """A template's sampler drew no valid design within its tries."""
+
+
 class UnsupportedPanelError(NSMError):
     """Some panels fit no slot of the registry; NSM encoding refuses the pattern."""
 

@@ -19,7 +19,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..errors import NSMError, PatternError
+from ..errors import PatternError, TemplateError
 from ..pattern.geometry import panel_outline, signed_area
 from ..pattern.model import SewingPattern
 from ..pattern.validate import find_problems
@@ -41,10 +41,6 @@ _RANGE_SLACK = 1e-9
 __all__ = ["TEMPLATE_TYPES", "BASE_TYPES", "UNSEEN_TYPES", "TemplateError", "param_space",
            "param_doc", "build", "default_pattern", "sample", "rejection_reason",
            "MIN_PANEL_THICKNESS", "TYPE_SETS", "resolve_types"]
-
-
-class TemplateError(NSMError, ValueError):
-    """Unknown template type or parameter, a value out of range, or no valid sample."""
 
 
 TYPE_SETS: dict[str, tuple[str, ...]] = {"base": BASE_TYPES, "unseen": UNSEEN_TYPES,
