@@ -31,7 +31,6 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .clearance import CLEARANCE_CM, SafetyReport, safety_net
 from .lru import LRU
 from .panels import slots_of
 from .pattern.geometry import edge_length, sample_edge, signed_area, wind_faces
@@ -51,9 +50,7 @@ class ReadoutMesh:
     """The read-out garment: `mesh` (trimesh, cm) plus per-vertex `panel_id` (V,),
     `slot_id` (V,) (index into registry slot order), `uv` (V, 2) panel-local pattern cm,
     `seam_pairs` (K, 2) vertex index pairs that a stitch joins, and `raw_seam_gaps` (K,)
-    cm: each pair's distance before seam closure (None when it was not closed); `normals`
-    (V, 3) smooth shading normals (also the mesh's `vertex_normals`) and `safety` what the
-    safety net (`nsm_core.clearance`) changed, when it ran."""
+    cm: each pair's distance before seam closure (None when it was not closed)."""
 
     mesh: trimesh.Trimesh
     panel_id: np.ndarray
@@ -62,8 +59,6 @@ class ReadoutMesh:
     seam_pairs: np.ndarray
     panel_names: list[str]
     raw_seam_gaps: np.ndarray | None = None
-    normals: np.ndarray | None = None
-    safety: SafetyReport | None = None
 
 
 @lru_cache(maxsize=8)
@@ -296,10 +291,8 @@ def _prepared_panel(pattern: SewingPattern, name: str, frame: SlotFrame, mask: n
         verts2, faces, edge_idx = _panel_mesh(pattern, name, frame, mask, counts, grid_step,
                                               mirrored)
         tex = frame.to_texel(_mirror(verts2, mirrored), mask.shape[0])
-        edges = np.unique(np.sort(faces[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1),
-                          axis=0).astype(np.int32)
         return (verts2, faces, edge_idx, lookup_operator(tex, mask),
-                _seam_blend(verts2, edge_idx, stitched), edges)
+                _seam_blend(verts2, edge_idx, stitched))
 
     key = (panel.geometry_key(), n_edge, frame, mask.shape, mask.tobytes(), grid_step,
            stitched)
@@ -344,15 +337,12 @@ def _strip(ia: np.ndarray, ib: np.ndarray) -> np.ndarray:
 
 def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str, np.ndarray],
             frames: dict[str, SlotFrame] | None = None, spacing: float | None = None,
-            grid_step: int = 1, close: bool = True, safety: bool = True,
-            clearance: float | None = CLEARANCE_CM) -> ReadoutMesh:
+            grid_step: int = 1, close: bool = True) -> ReadoutMesh:
     """One mesh (cm) from per-slot position maps (R, R, 3) and masks (R, R) of a pattern.
 
     `spacing` (cm) sets boundary sampling (default: one texel of the coarsest slot frame).
     Panels without a map are left out (with their seams). `close` closes the seams (module
-    docstring); without it the seam strips keep the width the maps give them. `safety`
-    runs the safety net after closing: spikes repaired, every vertex ≥ `clearance` cm
-    outside the body (None: no push), smooth normals (`nsm_core.clearance`).
+    docstring); without it the seam strips keep the width the maps give them.
     """
     from .panels import load_registry
 
@@ -371,7 +361,7 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
         if s.a.panel in present and s.b.panel in present:
             stitched[s.a.panel].add(s.a.edge)
             stitched[s.b.panel].add(s.b.edge)
-    all_v, all_f, all_e, pid, sid, uvs, blends = [], [], [], [], [], [], []
+    all_v, all_f, pid, sid, uvs, blends = [], [], [], [], [], []
     edge_vertices: dict[EdgeRef, np.ndarray] = {}
     offset = 0
     for name in names:
@@ -379,7 +369,7 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
             continue
         a = assign[name]
         frame = frames[a.slot]
-        verts2, faces, edge_idx, lookup, blend, pedges = _prepared_panel(
+        verts2, faces, edge_idx, lookup, blend = _prepared_panel(
             pattern, name, frame, masks[a.slot], counts, grid_step,
             tuple(sorted(stitched[name])))
         blends.append((offset, blend))
@@ -387,7 +377,6 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
         pos = lookup @ pmap.reshape(-1, pmap.shape[-1]).astype(np.float64)
         all_v.append(pos)
         all_f.append(faces.astype(np.int64) + offset)
-        all_e.append(pedges.astype(np.int64) + offset)
         pid.append(np.full(len(pos), names.index(name)))
         sid.append(np.full(len(pos), slot_index[a.slot]))
         uvs.append(verts2)
@@ -413,14 +402,6 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
         raw_gaps = np.linalg.norm(V[P[:, 0]] - V[P[:, 1]], axis=1)
         V = close_seams(V, P, blends)
     F = np.concatenate(all_f + seam_faces)
-    UV = np.concatenate(uvs)
-    normals, report = None, None
-    if safety:
-        # Open seams keep their gaps: only closed pairs are held together.
-        held = P if close else np.zeros((0, 2), np.int64)
-        V, normals, report = safety_net(V, F, UV, np.concatenate(all_e), held, clearance)
     mesh = trimesh.Trimesh(vertices=V, faces=F, process=False)
-    if normals is not None:
-        mesh.vertex_normals = normals
-    return ReadoutMesh(mesh, np.concatenate(pid), np.concatenate(sid), UV, P, names, raw_gaps,
-                       normals, report)
+    return ReadoutMesh(mesh, np.concatenate(pid), np.concatenate(sid), np.concatenate(uvs),
+                       P, names, raw_gaps)
