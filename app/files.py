@@ -13,6 +13,7 @@ from pathlib import Path
 
 from PySide6.QtCore import QObject, QSettings, QStandardPaths, QTimer, Signal
 
+from nsm_core.assets import EXAMPLES_DIR
 from nsm_core.errors import PatternError
 from nsm_core.pattern import load_pattern, save_pattern
 from nsm_core.pattern.io import atomic_write_text
@@ -23,7 +24,6 @@ from .document import Document
 DATA_DIR_ENV = "NSM_STUDIO_DATA_DIR"
 AUTOSAVE_MS = 60_000
 MAX_RECENT = 8
-EXAMPLES_DIR = Path(__file__).resolve().parents[1] / "assets" / "examples"
 
 
 def data_dir() -> Path:

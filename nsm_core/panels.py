@@ -15,11 +15,10 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
+from .assets import REGISTRY_PATH
 from .errors import ModelFileError, UnsupportedPanelError
 from .lru import LRU
 from .pattern.model import SewingPattern
-
-REGISTRY_PATH = Path(__file__).resolve().parents[1] / "assets" / "panel_groups.json"
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from .assets import MODEL_DIR
 from .encoding import PCAEncoder
 from .errors import ModelFileError, PatternError
 from .memory import Trimmer
@@ -29,7 +30,6 @@ from .readout import ReadoutMesh, readout
 from .uv.frames import SlotFrame, load_frames
 from .uv.garment import pattern_masks
 
-MODEL_DIR = Path(__file__).resolve().parents[1] / "assets" / "model"
 MASK_SOURCES = ("pattern", "pca")
 
 

@@ -16,10 +16,10 @@ from typing import Literal
 import numpy as np
 import trimesh
 
+from nsm_core.assets import BODY_DIR
 from nsm_core.body.sdf import SDFGrid
 from nsm_core.errors import ModelFileError
 
-BODY_DIR = Path(__file__).resolve().parents[2] / "assets" / "body"
 MESH_FILES = {"display": "body_display.ply", "collision": "body_collision.ply"}
 LANDMARKS_FILE = "body.json"
 SDF_FILE = "body_sdf.npz"

@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..assets import FRAMES_PATH
 from ..errors import ModelFileError
 from ..pattern.geometry import sample_edge, signed_area
 from ..pattern.model import Panel
 
-FRAMES_PATH = Path(__file__).resolve().parents[2] / "assets" / "uv_frames.json"
 MARGIN = 0.06  # share of the extent left free around the largest panel of a slot
 
 
