@@ -268,6 +268,14 @@ def template_from_dict(data: Any, name: str = "template", path: Path | None = No
         raise TemplateError(f"{name}: {exc}") from None
     props = data.get("properties", {})
     scale = 100.0 / float(props.get("units_in_meter", 100))
+    if props.get("normalize_panel_translation") is True:
+        # The spec's one-time recentring: each panel's vertex mean becomes its local origin
+        # and its translation takes up the offset, so an unrotated panel stays in place.
+        for panel in pattern.panels.values():
+            offset = panel.vertices.mean(axis=0)
+            panel.vertices -= offset
+            panel.translation[:2] += offset
+        pattern.properties["normalize_panel_translation"] = False
     params_d = data.get("parameters", {})
     if not isinstance(params_d, dict):
         raise TemplateError(f"{name}: 'parameters' must be an object")
@@ -459,17 +467,20 @@ def _resolve(template: GPGTemplate, values: Mapping[str, Any]) -> dict[str, Valu
         p = template.parameters[k]
         v = values.get(k, p.neutral())
         vals = list(v) if isinstance(v, (list, tuple, np.ndarray)) else [v]
-        if len(vals) != len(p.ranges) or not all(map(_is_number, [float(x) for x in vals])):
+        try:
+            vals = [float(x) for x in vals]
+        except (TypeError, ValueError):
+            vals = []
+        if len(vals) != len(p.ranges) or not all(map(math.isfinite, vals)):
             raise TemplateError(f"{template.name}: {k} takes {len(p.ranges)} finite number(s), "
                                 f"got {v!r}")
         neutral = NEUTRAL[p.type]
         for x, (lo, hi) in zip(vals, p.ranges, strict=True):
             # Some templates' ranges leave out their own neutral value (wb_jumpsuit's
             # pants_wideness is 1.2-1.7); the template itself must stay reachable.
-            if not (lo - _RANGE_SLACK <= float(x) <= hi + _RANGE_SLACK or float(x) == neutral):
-                raise TemplateError(f"{template.name}: {k} = {float(x):g} is outside "
-                                    f"[{lo:g}, {hi:g}]")
-        out[k] = [float(x) for x in vals] if p.vector else float(vals[0])
+            if not (lo - _RANGE_SLACK <= x <= hi + _RANGE_SLACK or x == neutral):
+                raise TemplateError(f"{template.name}: {k} = {x:g} is outside [{lo:g}, {hi:g}]")
+        out[k] = vals if p.vector else vals[0]
     return out
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,7 @@ def reference() -> Path:
                "and real-sample tests of nsm_core.templates.gpg did NOT run")
         if os.environ.get("CI") == "true":
             pytest.fail(msg)
+        warnings.warn(msg, stacklevel=1)
         pytest.skip(msg)
     return REFERENCE
 
@@ -205,7 +207,8 @@ def test_a_sample_file_restores_its_template():
     assert back.source_values == vals
     for n, panel in t.pattern.panels.items():
         np.testing.assert_allclose(back.pattern.panels[n].vertices, panel.vertices, atol=TOL)
-        assert back.pattern.panels[n].edges[2].control[0] == pytest.approx(panel.edges[2].control[0])
+        (cx, cy), = back.pattern.panels[n].edges[2].control
+        assert (cx, cy) == pytest.approx(panel.edges[2].control[0])
     again = gpg.apply(back, vals)
     for n, panel in design.panels.items():
         np.testing.assert_allclose(again.panels[n].vertices, panel.vertices, atol=TOL)
@@ -230,6 +233,7 @@ def test_defaults_and_ranges():
     ({"h": 9.0}, "outside"),
     ({"h": [1.0, 1.0]}, "takes 1"),
     ({"h": float("nan")}, "finite"),
+    ({"h": "wide"}, "finite"),
 ])
 def test_bad_values_raise_template_error(values, match):
     t = gpg.template_from_dict(_spec({"h": _length([{"id": 1, "direction": "end"}])}), "sq")
@@ -254,6 +258,18 @@ def test_malformed_templates_raise_template_error(mutate, match):
     mutate(d)
     with pytest.raises(TemplateError, match=match):
         gpg.template_from_dict(d, "sq")
+
+
+def test_normalize_panel_translation_recentres_panels():
+    spec = _spec({"h": _length([{"id": 1, "direction": "end"}])})
+    spec["properties"]["normalize_panel_translation"] = True
+    t = gpg.template_from_dict(spec, "sq")
+    a, b = t.pattern.panels["a"], t.pattern.panels["b"]
+    np.testing.assert_allclose(a.vertices, SQUARE - 5, atol=TOL)
+    np.testing.assert_allclose(a.translation, [5, 5, 0], atol=TOL)
+    np.testing.assert_allclose(b.translation, [25, 5, 0], atol=TOL)
+    p = gpg.apply(t, {"h": 2.0})  # the fixed vertex is still the edge's start
+    np.testing.assert_allclose(p.panels["a"].vertices[2], [5, 15], atol=TOL)
 
 
 def test_load_template_errors_are_typed(tmp_path):
