@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -19,14 +18,13 @@ import torch
 
 from .assets import MODEL_DIR
 from .encoding import PCAEncoder
-from .errors import ModelFileError, PatternError
+from .errors import ModelFileError
 from .memory import Trimmer
 from .model.decoder import Decoder
-from .panels import Registry, load_registry, slots_of
 from .pattern.geometry import panel_outline
 from .pattern.model import SewingPattern
-from .pattern.validate import validate
 from .readout import ReadoutMesh, readout
+from .swap import _default_template, swap_group, template_for_groups
 from .uv.frames import SlotFrame, load_frames
 from .uv.garment import pattern_masks
 
@@ -44,25 +42,6 @@ class MeshResult:
     gamma: np.ndarray
     mask_source: str
     maps: dict[str, np.ndarray] = field(default_factory=dict)
-
-
-@lru_cache(maxsize=64)
-def _default_template(garment_type: str) -> SewingPattern:
-    from . import templates
-
-    return templates.default_pattern(garment_type)
-
-
-def template_for_groups(groups: list[str], reg: Registry | None = None) -> str:
-    """The template type whose basic panel groups are exactly `groups`."""
-    from . import templates
-
-    reg = reg or load_registry()
-    want = set(groups)
-    for t in templates.TEMPLATE_TYPES:
-        if set(reg.type_groups(t)) == want:
-            return t
-    raise PatternError("no garment type combines the groups " + ", ".join(sorted(want)))
 
 
 class GarmentModel:
@@ -187,64 +166,6 @@ class GarmentModel:
         adds it when absent; None removes the group. Panels whose structure survives keep
         their exact geometry; the rest come from PCA⁻¹ of the new embedding."""
         return swap_group(self.encoder, pattern, group, variant)
-
-
-def swap_group(encoder: PCAEncoder, pattern: SewingPattern, group: str, variant: str | None
-               ) -> SewingPattern:
-    """See `GarmentModel.swap_group`."""
-    reg = encoder.registry
-    if group not in reg.groups:
-        raise PatternError(f"unknown panel group '{group}'")
-    current = [a.group for a in slots_of(pattern, reg).values()]
-    groups = [g for g in reg.group_names if g in set(current)]
-    region = reg.group_regions[group]
-    new = [g for g in groups if g != group]
-    donor_gamma = None
-    if variant is not None:
-        vgroups = [g for g in reg.type_groups(variant) if reg.group_regions[g] == region]
-        if not vgroups:
-            raise PatternError(f"'{variant}' has no {region} panels to put in place of "
-                               f"'{group}'")
-        new = [g for g in new if reg.group_regions[g] != region] + vgroups
-        donor_gamma = encoder.encode(_default_template(variant))
-    target_type = template_for_groups(new, reg)
-    template = _default_template(target_type)
-    gamma = encoder.encode(pattern)
-    target_gamma = encoder.encode(template)
-    out_gamma = np.zeros_like(gamma)
-    pres = encoder.presence_slice()
-    for g in new:
-        sl = encoder.group_slice(g)
-        if g in groups:
-            out_gamma[sl] = gamma[sl]
-        elif donor_gamma is not None and donor_gamma[pres][reg.group_names.index(g)] > 0.5:
-            out_gamma[sl] = donor_gamma[sl]
-        else:
-            out_gamma[sl] = target_gamma[sl]
-        out_gamma[pres.start + reg.group_names.index(g)] = 1.0
-    result = encoder.to_pattern(out_gamma, template)
-    # Keep the user's exact panels where the slot and its vertex layout did not change.
-    src = {a.slot: name for name, a in slots_of(pattern, reg).items()}
-    for name, a in slots_of(result, reg).items():
-        old = src.get(a.slot)
-        if old is None or reg.slots[a.slot].group not in groups:
-            continue
-        po, pn = pattern.panels[old], result.panels[name]
-        if len(po.vertices) == len(pn.vertices) and \
-                [(e.start, e.end) for e in po.edges] == [(e.start, e.end) for e in pn.edges]:
-            pn.vertices = po.vertices.copy()
-            pn.edges = [e.copy() for e in po.edges]
-    result.garment_type = target_type
-    result.name = f"{pattern.name}_{target_type}" if pattern.name else target_type
-    try:
-        validate(result)
-    except PatternError:
-        # The kept panels and the new ones disagree (e.g. a hand-edited armhole that the
-        # new sleeves cannot follow): fall back to the all-PCA pattern, which is coherent.
-        result = encoder.to_pattern(out_gamma, template)
-        result.garment_type = target_type
-        validate(result)
-    return result
 
 
 def mask_agreement(pattern: SewingPattern, encoder: PCAEncoder, res: int,
