@@ -325,11 +325,11 @@ def evaluate_reconstruction(rc: Reconstructor, dataset, task: str, split: str = 
             sc.scores[task], sc.gaps[task] = ev.score_readout(r.result.readout, gt,
                                                               g.box.panel_id, g.box.uv, seed)
             true = enc.encode(g.pattern)
-            flags = true[enc.presence_slice()] > 0.5
-            prob = np.array(list(r.presence.values()))
-            presence.append(bool(((prob > 0.5) == flags).all()))
+            flags = enc.is_present(true[enc.presence_slice()])
+            predicted = enc.is_present(np.array(list(r.presence.values())))
+            presence.append(bool((predicted == flags).all()))
             combo.append(set(r.groups) == set(enc.present_groups(true)))
-            per_group.append((prob > 0.5) == flags)
+            per_group.append(predicted == flags)
             mask = np.repeat(flags, enc.h)
             coef = r.gamma[:len(mask)]
             # (coefficients of groups the prediction dropped count as predicted 0)

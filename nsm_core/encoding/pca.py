@@ -31,6 +31,8 @@ FORMAT = "nsm-pca-encoder"
 VERSION = 1
 DEFAULT_M = 16  # samples per slot edge, both endpoints included
 DEFAULT_H = 12  # PCA components per group (the paper's h)
+# A group is present where its γ flag (1/0), or a network's presence probability, is above this.
+PRESENCE_THRESHOLD = 0.5
 # cm: a component whose coefficient varies less than this moves the outline by less than
 # MIN_COMPONENT_STD/√(points) cm per point on the training set; it is left out.
 MIN_COMPONENT_STD = 1e-2
@@ -167,11 +169,17 @@ class PCAEncoder:
             raise EncodingError("γ has non-finite entries")
         return g
 
+    @staticmethod
+    def is_present(flags: np.ndarray) -> np.ndarray:
+        """Which groups count as present: bool (..., G) of γ flags or predicted presence
+        probabilities (..., G) in registry group order (above PRESENCE_THRESHOLD)."""
+        return np.asarray(flags) > PRESENCE_THRESHOLD
+
     def present_groups(self, gamma: np.ndarray) -> list[str]:
-        """Groups whose presence flag in γ is above 0.5, in registry order."""
+        """Groups whose presence flag in γ marks them present (`is_present`), in registry order."""
         g = self._check_gamma(gamma)
-        pres = g[self.presence_slice()]
-        return [name for name, p in zip(self.groups, pres, strict=True) if p > 0.5]
+        on = self.is_present(g[self.presence_slice()])
+        return [name for name, p in zip(self.groups, on, strict=True) if p]
 
     def decode_raw(self, gamma: np.ndarray, groups: list[str] | None = None
                    ) -> dict[str, np.ndarray]:

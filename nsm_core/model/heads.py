@@ -12,9 +12,7 @@ retrained) is refused rather than silently predicting the wrong garments.
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
 import json
 import math
 import os
@@ -30,6 +28,7 @@ from torch import nn
 from ..errors import ModelFileError
 from ..fileio import atomic_write_text
 from .checkpoint import VERSION, load_weights, read_model_file, save_atomic
+from .loop import Epochs, cosine_lr, epoch_generator, run_epochs, run_pass
 
 
 @dataclass
@@ -187,56 +186,28 @@ LOG_TERMS = ("total", "l1", "bce", "presence_acc")
 
 def presence_accuracy(logits: torch.Tensor, gamma: torch.Tensor) -> float:
     """Share of garments whose whole thresholded presence vector is right."""
+    from ..encoding.pca import PRESENCE_THRESHOLD
+
     g = logits.shape[1]
-    flags = gamma[:, -g:] > 0.5
-    return float(((logits > 0) == flags).all(dim=1).float().mean())
+    flags = gamma[:, -g:] > PRESENCE_THRESHOLD
+    return float(((torch.sigmoid(logits) > PRESENCE_THRESHOLD) == flags).all(dim=1)
+                 .float().mean())
 
 
-def cosine_lr(lr: float, epoch: int, epochs: int) -> float:
-    """Learning rate of `epoch` on a cosine schedule to lr/20 over `epochs`."""
-    return lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * epoch / max(epochs, 1))))
-
-
-def epoch_generator(seed: int, epoch: int) -> torch.Generator:
-    """The generator of epoch `epoch` (a resumed run draws the same batches)."""
-    return torch.Generator().manual_seed(int(seed) * 1_000_003 + int(epoch))
-
-
-def _write_log(history: list[dict], path: Path) -> None:
-    cols = ["epoch", "seconds", "lr"] + [f"{s}_{t}" for s in ("train", "test")
-                                         for t in LOG_TERMS]
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
-    w.writeheader()
-    for row in history:
-        w.writerow(row)
-    atomic_write_text(path, buf.getvalue())
+LR_FLOOR = 0.05  # E/H and the PointNet anneal to lr/20 (D's cosine goes to 0)
 
 
 def _run(model: nn.Module, batches: Iterator, opt, h: int, bar=None, grad_clip: float = 10.0
          ) -> dict[str, float]:
-    sums = dict.fromkeys(LOG_TERMS, 0.0)
-    seen = 0
-    model.train(opt is not None)
-    for x, gamma in batches:
-        with torch.set_grad_enabled(opt is not None):
-            coef, logits = model(x)
-            terms = embedding_losses(coef, logits, gamma, h)
-            if opt is not None:
-                opt.zero_grad(set_to_none=True)
-                terms["total"].backward()
-                torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
-                opt.step()
-        n = len(gamma)
-        for k in ("total", "l1", "bce"):
-            sums[k] += float(terms[k].detach()) * n
-        sums["presence_acc"] += presence_accuracy(logits.detach(), gamma) * n
-        seen += n
-        if bar is not None:
-            bar.update(n)
-            bar.set_postfix(l1=f"{float(terms['l1'].detach()):.3f}",
-                            bce=f"{float(terms['bce'].detach()):.3f}")
-    return {k: (v / seen if seen else math.nan) for k, v in sums.items()}
+    def step(batch: tuple[torch.Tensor, torch.Tensor]) -> tuple[dict, int]:
+        x, gamma = batch
+        coef, logits = model(x)
+        terms = embedding_losses(coef, logits, gamma, h)
+        terms["presence_acc"] = presence_accuracy(logits.detach(), gamma)
+        return terms, len(gamma)
+
+    return run_pass(model, batches, step, LOG_TERMS, opt, grad_clip, bar,
+                    postfix=("l1", "bce"))
 
 
 def fit(model: nn.Module, *, run: Path, fmt: str, net_config: dict, train_config: dict,
@@ -248,7 +219,6 @@ def fit(model: nn.Module, *, run: Path, fmt: str, net_config: dict, train_config
     RUN/checkpoint.pt when there is one made with the same `fixed` settings. After every
     epoch: RUN/checkpoint.pt, RUN/model.pt (format `fmt`) and RUN/log.csv. Returns the
     history (one dict per epoch)."""
-    from tqdm import tqdm
 
     run.mkdir(parents=True, exist_ok=True)
     ck_path = run / "checkpoint.pt"
@@ -275,30 +245,24 @@ def fit(model: nn.Module, *, run: Path, fmt: str, net_config: dict, train_config
         history = list(ck.get("history", []))
         start = int(ck["epoch"]) + 1
         log(f"resuming {run} after epoch {start}")
-    for epoch in range(start, epochs):
-        t0 = time.perf_counter()
-        lr_e = cosine_lr(lr, epoch, epochs)
-        for g in opt.param_groups:
-            g["lr"] = lr_e
-        with tqdm(total=n_train, desc=f"epoch {epoch + 1}/{epochs}", unit="garment",
-                  disable=not progress, leave=False) as bar:
-            tr = _run(model, train_batches(epoch, epoch_generator(seed, epoch)), opt, h, bar)
-        with torch.no_grad():
-            te = _run(model, test_batches(), None, h)
-        row = {"epoch": epoch, "seconds": round(time.perf_counter() - t0, 2),
-               "lr": round(lr_e, 8)}
-        row.update({f"train_{k}": round(v, 6) for k, v in tr.items()})
-        row.update({f"test_{k}": round(v, 6) for k, v in te.items()})  # NaN: no test set
-        history.append(row)
+    def save(epoch: int, history: list[dict]) -> None:
         save_atomic({"format": ck_fmt, "version": VERSION, "epoch": epoch,
                      "model": model.state_dict(), "optimizer": opt.state_dict(),
                      "train_config": dict(train_config), "encoder_sha1": encoder_sha1,
                      "history": history}, ck_path)
         save_net(run / "model.pt", fmt, model, net_config, epoch, encoder_sha1)
-        _write_log(history, run / "log.csv")
-        log(f"epoch {epoch + 1}/{epochs}: train L1 {tr['l1']:.4f} BCE {tr['bce']:.4f} | "
-            f"test L1 {te['l1']:.4f} BCE {te['bce']:.4f} presence {te['presence_acc']:.3f} "
-            f"{row['seconds']:.0f} s")
+
+    spec = Epochs(
+        lr_at=lambda e: cosine_lr(lr, e, epochs, LR_FLOOR),
+        train_pass=lambda e, bar: _run(model, train_batches(e, epoch_generator(seed, e)), opt,
+                                       h, bar),
+        test_pass=lambda e: _run(model, test_batches(), None, h),
+        save=save,
+        describe=lambda r: (f"train L1 {r['train_l1']:.4f} BCE {r['train_bce']:.4f} | "
+                            f"test L1 {r['test_l1']:.4f} BCE {r['test_bce']:.4f} "
+                            f"presence {r['test_presence_acc']:.3f}"),
+        n_train=n_train, terms=LOG_TERMS)
+    history = run_epochs(opt, spec, run, start, epochs, history, progress, log)
     return history
 
 

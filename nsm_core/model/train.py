@@ -12,12 +12,11 @@ generator seeded (seed, e), so a resumed run sees the same batches as an unbroke
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 import os
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -35,13 +34,14 @@ from .checkpoint import (
     build_decoder,
     check_slots,
     decoder_config_from,
+    load_decoder,
     read_model_file,
     save_atomic,
-    load_decoder,
     save_decoder,
 )
 from .data import MapDataset, collate_garments, frames_from_patterns
 from .decoder import Decoder, DecoderConfig
+from .loop import Epochs, cosine_lr, epoch_generator, run_epochs, run_pass
 from .losses import LossWeights, nsm_losses
 
 TERMS = ("total", "rec", "inn", "int", "nor")
@@ -131,59 +131,31 @@ def epoch_lr(cfg: TrainConfig, epoch: int) -> float:
     if cfg.lr_schedule == "constant":
         return cfg.lr
     if cfg.lr_schedule == "cosine":
-        return cfg.lr * 0.5 * (1.0 + math.cos(math.pi * epoch / max(cfg.epochs, 1)))
+        return cosine_lr(cfg.lr, epoch, cfg.epochs)
     raise ValueError(f"unknown lr schedule {cfg.lr_schedule!r} (constant or cosine)")
 
 
-def _epoch_generator(seed: int, epoch: int) -> torch.Generator:
-    return torch.Generator().manual_seed(int(seed) * 1_000_003 + int(epoch))
+def _batches(ds: MapDataset, cfg: TrainConfig, epoch: int, shuffle: bool) -> Iterator[dict]:
+    """Collated batches of `cfg.batch` garments (the epoch's order when `shuffle`), at most
+    `cfg.max_steps` of them."""
+    n = len(ds)
+    order = (torch.randperm(n, generator=epoch_generator(cfg.seed, epoch)).tolist()
+             if shuffle else list(range(n)))
+    for step, start in enumerate(range(0, n, cfg.batch)):
+        if cfg.max_steps is not None and step >= cfg.max_steps:
+            break
+        yield collate_garments([ds[i] for i in order[start:start + cfg.batch]])
 
 
 def _run_epoch(model: Decoder, ds: MapDataset, cfg: TrainConfig, epoch: int,
                opt: torch.optim.Optimizer | None, bar=None) -> dict[str, float]:
     """Mean loss terms over one pass (garment-weighted); trains when `opt` is given."""
-    n = len(ds)
-    if n == 0:
-        return {k: math.nan for k in TERMS}
-    order = (torch.randperm(n, generator=_epoch_generator(cfg.seed, epoch)).tolist()
-             if opt is not None else list(range(n)))
-    sums = dict.fromkeys(TERMS, 0.0)
-    seen = 0
-    model.train(opt is not None)
-    for step, start in enumerate(range(0, n, cfg.batch)):
-        if cfg.max_steps is not None and step >= cfg.max_steps:
-            break
-        idx = order[start:start + cfg.batch]
-        batch = collate_garments([ds[i] for i in idx])
-        with torch.set_grad_enabled(opt is not None):
-            pred = model(batch["gamma"], batch["garment"], batch["slot"])
-            terms = nsm_losses(pred, batch, cfg.weights)
-            if opt is not None:
-                opt.zero_grad(set_to_none=True)
-                terms["total"].backward()
-                if cfg.grad_clip:
-                    torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
-                opt.step()
-        for k in TERMS:
-            sums[k] += float(terms[k].detach()) * len(idx)
-        seen += len(idx)
-        if bar is not None:
-            bar.update(len(idx))
-            bar.set_postfix(loss=f"{float(terms['total'].detach()):.3f}",
-                            rec=f"{float(terms['rec'].detach()):.2f}cm")
-    return {k: v / max(seen, 1) for k, v in sums.items()}
+    def step(batch: dict) -> tuple[dict[str, torch.Tensor], int]:
+        pred = model(batch["gamma"], batch["garment"], batch["slot"])
+        return nsm_losses(pred, batch, cfg.weights), len(batch["gamma"])
 
-
-def write_log(history: list[dict], path: Path) -> None:
-    """The whole history as CSV (rewritten atomically, so a resume never duplicates rows)."""
-    cols = ["epoch", "seconds", "lr"] + [f"{s}_{t}" for s in ("train", "test") for t in TERMS]
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
-    w.writeheader()
-    for row in history:
-        w.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v)
-                    for k, v in row.items()})
-    atomic_write_text(path, buf.getvalue())
+    return run_pass(model, _batches(ds, cfg, epoch, opt is not None), step, TERMS, opt,
+                    cfg.grad_clip, bar, postfix=("total", "rec"))
 
 
 def plot_history(history: list[dict], path: Path) -> None:
@@ -232,7 +204,6 @@ def _load_checkpoint(path: Path, cfg: TrainConfig) -> dict:
 
 def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     """Run (or resume) a training run; returns {"epochs", "history", "run"}."""
-    from tqdm import tqdm
 
     from ..data import GarmentDataset
 
@@ -307,31 +278,25 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
         start = int(ck["epoch"]) + 1
         log(f"resuming {run} after epoch {start}")
 
-    for epoch in range(start, cfg.epochs):
-        lr = epoch_lr(cfg, epoch)
-        for g in opt.param_groups:
-            g["lr"] = lr
-        t_ep = time.perf_counter()
-        steps = len(ds_train) if cfg.max_steps is None else min(
-            len(ds_train), cfg.max_steps * cfg.batch)
-        with tqdm(total=steps, desc=f"epoch {epoch + 1}/{cfg.epochs}", unit="garment",
-                  disable=not progress, leave=False) as bar:
-            tr = _run_epoch(model, ds_train, cfg, epoch, opt, bar)
-        te = _run_epoch(model, ds_test, cfg, epoch, None)
-        row = {"epoch": epoch, "seconds": round(time.perf_counter() - t_ep, 2), "lr": lr}
-        row.update({f"train_{k}": v for k, v in tr.items()})
-        row.update({f"test_{k}": v for k, v in te.items()})
-        history.append(row)
+    def save(epoch: int, history: list[dict]) -> None:
         save_atomic({"format": CHECKPOINT_FORMAT, "version": VERSION, "epoch": epoch,
                      "model": model.state_dict(), "optimizer": opt.state_dict(),
                      "train_config": cfg.to_dict(), "decoder_config": model.config.to_dict(),
                      "history": history, "slots": reg.slot_names}, ck_path)
         save_decoder(model, run / "model.pt", reg.slot_names, epoch)
-        write_log(history, run / "log.csv")
-        plot_history(history, run / "loss_curve.png")
-        log(f"epoch {epoch + 1}/{cfg.epochs}: train {tr['total']:.4f} "
-            f"(rec {tr['rec']:.3f} cm) test {te['total']:.4f} (rec {te['rec']:.3f} cm) "
-            f"{row['seconds']:.0f} s")
+
+    spec = Epochs(
+        lr_at=lambda e: epoch_lr(cfg, e),
+        train_pass=lambda e, bar: _run_epoch(model, ds_train, cfg, e, opt, bar),
+        test_pass=lambda e: _run_epoch(model, ds_test, cfg, e, None),
+        save=save,
+        describe=lambda r: (f"train {r['train_total']:.4f} (rec {r['train_rec']:.3f} cm) "
+                            f"test {r['test_total']:.4f} (rec {r['test_rec']:.3f} cm)"),
+        n_train=len(ds_train) if cfg.max_steps is None else min(len(ds_train),
+                                                                cfg.max_steps * cfg.batch),
+        terms=TERMS,
+        after_epoch=lambda h: plot_history(h, run / "loss_curve.png"))
+    history = run_epochs(opt, spec, run, start, cfg.epochs, history, progress, log)
     atomic_write_text(run / "train_config.json", json.dumps(cfg.to_dict(), indent=1) + "\n")
     return {"epochs": len(history), "history": history, "run": str(run)}
 
