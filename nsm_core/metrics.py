@@ -1,4 +1,6 @@
-"""Garment accuracy in cm: Chamfer distance, point-to-surface distance, and MGLE.
+"""Garment accuracy in cm: Chamfer distance, point-to-surface distance, and MGLE; and the
+surface checks of the readout's safety net (max-edge ratio, share inside the body,
+self-crossing edges).
 
 MGLE (the NSM paper's mean geodesic length error): K corresponding points on the two
 garments (same panel, same 2D pattern position), heat-method geodesic distances between
@@ -95,3 +97,72 @@ def mgle(pred: trimesh.Trimesh, pred_panel: np.ndarray, pred_uv: np.ndarray,
     dg = _geodesics(gt, ig)
     iu = np.triu_indices(len(ip), 1)
     return float(np.mean(np.abs(dp[iu] - dg[iu])))
+
+
+# ---- surface checks (the readout's safety net) -------------------------------------------
+
+def welded_edges(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(vertices (W, 3) cm, faces (F', 3), unique edges (E, 2)) of the welded mesh."""
+    v, f, _ = welded(mesh)
+    e = np.unique(np.sort(f[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1), axis=0)
+    return v, f, e
+
+
+def max_edge_ratio(mesh: trimesh.Trimesh) -> float:
+    """Longest edge ÷ median edge of the welded mesh (closed seams merged): a spike or a
+    tear at a hem shows as a ratio far above the ~2–3 of a clean readout."""
+    v, _, e = welded_edges(mesh)
+    if len(e) == 0:
+        return 0.0
+    length = np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1)
+    med = float(np.median(length))
+    return float(length.max() / med) if med > 0 else float("inf")
+
+
+def inside_share(mesh: trimesh.Trimesh | np.ndarray, sdf=None) -> float:
+    """Share of vertices inside the body (signed distance < 0; default the body's grid)."""
+    from .clearance import clearance_of
+
+    v = np.asarray(mesh.vertices if hasattr(mesh, "vertices") else mesh, dtype=np.float64)
+    if len(v) == 0:
+        return 0.0
+    return float(np.mean(clearance_of(v, sdf) < 0))
+
+
+def self_crossing_edges(mesh: trimesh.Trimesh, eps: float = 1e-6) -> int:
+    """Edges of the welded mesh that pass through one of its triangles (not one they share
+    a vertex with): the surface crosses itself there."""
+    v, f, e = welded_edges(mesh)
+    if len(f) == 0 or len(e) == 0:
+        return 0
+    tri = v[f]
+    centre = tri.mean(axis=1)
+    radius = np.linalg.norm(tri - centre[:, None], axis=2).max()
+    p0, p1 = v[e[:, 0]], v[e[:, 1]]
+    mid = 0.5 * (p0 + p1)
+    half = 0.5 * np.linalg.norm(p1 - p0, axis=1).max()
+    hits = cKDTree(centre).query_ball_point(mid, half + radius + eps)
+    counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
+    ei = np.repeat(np.arange(len(e)), counts)
+    if len(ei) == 0:
+        return 0
+    fi = np.fromiter((j for h in hits for j in h), dtype=np.int64, count=int(counts.sum()))
+    fe = f[fi]
+    shares = ((fe == e[ei, 0:1]) | (fe == e[ei, 1:2])).any(axis=1)
+    ei, fi = ei[~shares], fi[~shares]
+    # Möller–Trumbore, segment version: strictly inside the triangle and the segment.
+    a, b, c = v[f[fi, 0]], v[f[fi, 1]], v[f[fi, 2]]
+    o = v[e[ei, 0]]
+    d = v[e[ei, 1]] - o
+    e1, e2 = b - a, c - a
+    pv = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, pv)
+    ok = np.abs(det) > 1e-12
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    tv = o - a
+    u = np.einsum("ij,ij->i", tv, pv) * inv
+    qv = np.cross(tv, e1)
+    w = np.einsum("ij,ij->i", d, qv) * inv
+    t = np.einsum("ij,ij->i", e2, qv) * inv
+    cross = ok & (u > eps) & (w > eps) & (u + w < 1 - eps) & (t > eps) & (t < 1 - eps)
+    return int(len(np.unique(ei[cross])))

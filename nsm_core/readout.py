@@ -31,6 +31,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .clearance import CLEARANCE_CM, SafetyReport, safety_net
 from .lru import LRU
 from .panels import slots_of
 from .pattern.geometry import edge_length, sample_edge, signed_area, wind_faces
@@ -43,6 +44,10 @@ MIN_EDGE_SAMPLES = 3
 EXTEND_REACH = 3  # texels (L1 distance / 2): how far past the mask the slope is used
 SEAM_BLEND_CM = 4.0  # σ of the falloff that carries seam closure into a panel
 BLEND_NEIGHBOURS = 12  # stitched vertices whose moves a vertex follows
+# Inner vertices of a panel whose frame is coarser than this (cm per texel) sit on a
+# sub-texel lattice, so its triangles stay near the size of the others' (the dress skirt
+# at 64² has 4 cm texels: edges up to 8× the median before).
+MAX_SPACING_CM = 2.0
 
 
 @dataclass
@@ -50,7 +55,9 @@ class ReadoutMesh:
     """The read-out garment: `mesh` (trimesh, cm) plus per-vertex `panel_id` (V,),
     `slot_id` (V,) (index into registry slot order), `uv` (V, 2) panel-local pattern cm,
     `seam_pairs` (K, 2) vertex index pairs that a stitch joins, and `raw_seam_gaps` (K,)
-    cm: each pair's distance before seam closure (None when it was not closed)."""
+    cm: each pair's distance before seam closure (None when it was not closed); `normals`
+    (V, 3) smooth shading normals (also the mesh's `vertex_normals`) and `safety` what the
+    safety net (`nsm_core.clearance`) changed, when it ran."""
 
     mesh: trimesh.Trimesh
     panel_id: np.ndarray
@@ -59,6 +66,8 @@ class ReadoutMesh:
     seam_pairs: np.ndarray
     panel_names: list[str]
     raw_seam_gaps: np.ndarray | None = None
+    normals: np.ndarray | None = None
+    safety: SafetyReport | None = None
 
 
 @lru_cache(maxsize=8)
@@ -212,14 +221,19 @@ def _panel_mesh(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.nd
     # Inner vertices: texel centres of the mask, one texel in from its edge (no slivers
     # against the boundary samples) and inside this outline (the mask may come from PCA).
     canon_bnd = _mirror(bnd, mirrored)
-    inner_mask = ndimage.binary_erosion(mask)
-    if grid_step > 1:
-        sub = np.zeros_like(inner_mask)
-        sub[::grid_step, ::grid_step] = True
-        inner_mask &= sub
-    rows, cols = np.nonzero(inner_mask)
-    cand = frame.from_texel(np.stack([cols + 0.5, rows + 0.5], 1), res)
-    if len(cand):
+    cpt = frame.cm_per_texel(res)
+    sub = _subdivision(cpt)
+    if sub > 1 and grid_step == 1:
+        cand = _sub_lattice(mask, frame, sub, canon_bnd, cpt / sub)
+    else:
+        inner_mask = ndimage.binary_erosion(mask)
+        if grid_step > 1:
+            step = np.zeros_like(inner_mask)
+            step[::grid_step, ::grid_step] = True
+            inner_mask &= step
+        rows, cols = np.nonzero(inner_mask)
+        cand = frame.from_texel(np.stack([cols + 0.5, rows + 0.5], 1), res)
+    if len(cand) and sub == 1:
         from matplotlib.path import Path as MplPath
 
         cand = cand[MplPath(canon_bnd).contains_points(cand, radius=-0.3 * frame.cm_per_texel(res))]
@@ -234,6 +248,40 @@ def _panel_mesh(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.nd
     # Wind faces like the panel loop (outward normals for CCW-from-outside loops).
     faces = wind_faces(verts, faces, signed_area(bnd) > 0)
     return verts, faces, edge_idx
+
+
+def _subdivision(cm_per_texel: float) -> int:
+    """Inner lattice points per texel side for a frame of this resolution (1: texel centres)."""
+    return max(1, int(np.ceil(cm_per_texel / MAX_SPACING_CM - 1e-9)))
+
+
+def _sub_lattice(mask: np.ndarray, frame: SlotFrame, sub: int, outline: np.ndarray,
+                 step: float) -> np.ndarray:
+    """Canonical-layout points (N, 2) cm of a `sub`×`sub` lattice in every masked texel,
+    kept when inside `outline` (B, 2) and at least ~0.6 `step` cm from it (no slivers
+    against the boundary samples)."""
+    from matplotlib.path import Path as MplPath
+    from scipy.spatial import cKDTree
+
+    res = mask.shape[0]
+    rows, cols = np.nonzero(ndimage.binary_dilation(mask))
+    f = (np.arange(sub) + 0.5) / sub
+    fx, fy = np.meshgrid(f, f)
+    tex = np.stack([(cols[:, None] + fx.ravel()).ravel(), (rows[:, None] + fy.ravel()).ravel()], 1)
+    cand = frame.from_texel(tex, res)
+    if not len(cand):
+        return cand
+    cand = cand[MplPath(outline).contains_points(cand)]
+    # Boundary densified to half a step: the distance to its samples then overestimates
+    # the distance to the outline by at most ~0.3 step.
+    nxt = np.roll(outline, -1, axis=0)
+    seg = np.linalg.norm(nxt - outline, axis=1)
+    k = np.maximum(1, np.ceil(seg / (0.5 * step)).astype(int))
+    t = np.concatenate([np.arange(n) / n for n in k])
+    start = np.repeat(outline, k, axis=0)
+    dense = start + (np.repeat(nxt, k, axis=0) - start) * t[:, None]
+    far = cKDTree(dense).query(cand)[0] >= 0.6 * step
+    return cand[far]
 
 
 _PANELS: LRU[tuple] = LRU(128)
@@ -291,8 +339,13 @@ def _prepared_panel(pattern: SewingPattern, name: str, frame: SlotFrame, mask: n
         verts2, faces, edge_idx = _panel_mesh(pattern, name, frame, mask, counts, grid_step,
                                               mirrored)
         tex = frame.to_texel(_mirror(verts2, mirrored), mask.shape[0])
+        # The panel's edges and their pattern lengths: the safety net's spike test.
+        edges = np.unique(np.sort(faces[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1),
+                          axis=0).astype(np.int32)
+        rest = np.linalg.norm(verts2[edges[:, 0]] - verts2[edges[:, 1]],
+                              axis=1).astype(np.float32)
         return (verts2, faces, edge_idx, lookup_operator(tex, mask),
-                _seam_blend(verts2, edge_idx, stitched))
+                _seam_blend(verts2, edge_idx, stitched), (edges, rest))
 
     key = (panel.geometry_key(), n_edge, frame, mask.shape, mask.tobytes(), grid_step,
            stitched)
@@ -337,12 +390,16 @@ def _strip(ia: np.ndarray, ib: np.ndarray) -> np.ndarray:
 
 def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str, np.ndarray],
             frames: dict[str, SlotFrame] | None = None, spacing: float | None = None,
-            grid_step: int = 1, close: bool = True) -> ReadoutMesh:
+            grid_step: int = 1, close: bool = True, safety: bool = True,
+            clearance: float | None = CLEARANCE_CM) -> ReadoutMesh:
     """One mesh (cm) from per-slot position maps (R, R, 3) and masks (R, R) of a pattern.
 
-    `spacing` (cm) sets boundary sampling (default: one texel of the coarsest slot frame).
+    `spacing` (cm) sets boundary sampling (default: one texel of the coarsest slot frame,
+    or its sub-texel lattice step where that frame is coarser than MAX_SPACING_CM).
     Panels without a map are left out (with their seams). `close` closes the seams (module
-    docstring); without it the seam strips keep the width the maps give them.
+    docstring); without it the seam strips keep the width the maps give them. `safety`
+    runs the safety net after closing: spikes repaired, every vertex ≥ `clearance` cm
+    outside the body (None: no push), smooth normals (`nsm_core.clearance`).
     """
     from .panels import load_registry
 
@@ -352,7 +409,8 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
     assign = slots_of(pattern)
     res = next(iter(maps.values())).shape[0]
     if spacing is None:
-        spacing = max(frames[a.slot].cm_per_texel(res) for a in assign.values())
+        spacing = max(frames[a.slot].cm_per_texel(res) / _subdivision(
+            frames[a.slot].cm_per_texel(res)) for a in assign.values())
     counts = _edge_counts(pattern, spacing)
     names = list(pattern.panels)
     present = {n for n in names if n in assign and assign[n].slot in maps}
@@ -361,7 +419,7 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
         if s.a.panel in present and s.b.panel in present:
             stitched[s.a.panel].add(s.a.edge)
             stitched[s.b.panel].add(s.b.edge)
-    all_v, all_f, pid, sid, uvs, blends = [], [], [], [], [], []
+    all_v, all_f, all_e, all_rest, pid, sid, uvs, blends = [], [], [], [], [], [], [], []
     edge_vertices: dict[EdgeRef, np.ndarray] = {}
     offset = 0
     for name in names:
@@ -369,7 +427,7 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
             continue
         a = assign[name]
         frame = frames[a.slot]
-        verts2, faces, edge_idx, lookup, blend = _prepared_panel(
+        verts2, faces, edge_idx, lookup, blend, (pedges, rest) = _prepared_panel(
             pattern, name, frame, masks[a.slot], counts, grid_step,
             tuple(sorted(stitched[name])))
         blends.append((offset, blend))
@@ -377,6 +435,8 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
         pos = lookup @ pmap.reshape(-1, pmap.shape[-1]).astype(np.float64)
         all_v.append(pos)
         all_f.append(faces.astype(np.int64) + offset)
+        all_e.append(pedges.astype(np.int64) + offset)
+        all_rest.append(rest)
         pid.append(np.full(len(pos), names.index(name)))
         sid.append(np.full(len(pos), slot_index[a.slot]))
         uvs.append(verts2)
@@ -402,6 +462,15 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
         raw_gaps = np.linalg.norm(V[P[:, 0]] - V[P[:, 1]], axis=1)
         V = close_seams(V, P, blends)
     F = np.concatenate(all_f + seam_faces)
+    UV = np.concatenate(uvs)
+    normals, report = None, None
+    if safety:
+        # Open seams keep their gaps: only closed pairs are held together.
+        held = P if close else np.zeros((0, 2), np.int64)
+        V, normals, report = safety_net(V, F, UV, np.concatenate(all_e), held, clearance,
+                                        rest=np.concatenate(all_rest))
     mesh = trimesh.Trimesh(vertices=V, faces=F, process=False)
-    return ReadoutMesh(mesh, np.concatenate(pid), np.concatenate(sid), np.concatenate(uvs),
-                       P, names, raw_gaps)
+    if normals is not None:
+        mesh.vertex_normals = normals
+    return ReadoutMesh(mesh, np.concatenate(pid), np.concatenate(sid), UV, P, names, raw_gaps,
+                       normals, report)

@@ -91,8 +91,10 @@ def test_seam_closure_meets_in_the_middle_without_folding(dataset):
     masks = {s: m.mask for s, m in baked.items()}
     slot = slots_of(g.pattern)["front"].slot
     maps[slot] = maps[slot] + np.array([0.0, 0.0, 2.0], np.float32)
-    open_ = readout(g.pattern, maps, masks, frames, close=False)
-    closed = readout(g.pattern, maps, masks, frames)
+    # The safety net (body push, spike repair) would move vertices too: this is seam
+    # closure alone.
+    open_ = readout(g.pattern, maps, masks, frames, close=False, safety=False)
+    closed = readout(g.pattern, maps, masks, frames, safety=False)
     assert open_.raw_seam_gaps is None
     assert np.median(_seam_gaps(open_)) > 1.5
     assert _seam_gaps(closed).max() < 1e-6
