@@ -108,6 +108,18 @@ class GarmentModel:
         outlines on `template`'s structure, default the type with γ's groups)."""
         t0 = time.perf_counter()
         if isinstance(source, SewingPattern):
+            from .slots import match_slots
+
+            # A garment in another layout (GarmentCode's torso halves, numbered skirt
+            # panels) is meshed as its slot pattern, and the mesh split back into its panels.
+            view = match_slots(source, self.registry)
+            if not view.encodable:
+                raise view.error()
+            if not view.direct:
+                res = self.mesh(view.slot_pattern, template, masks)
+                res.readout = view.split_back(res.readout)
+                res.pattern = source
+                return res
             pattern = source
             gamma = self.encode(pattern)
             masks = masks or "pattern"

@@ -47,5 +47,7 @@ def test_export_refuses_unsupported_patterns_and_formats(tmp_path, capsys):
     save_pattern(two_squares(), path)
     assert main(["export", str(path), "--out", str(tmp_path / "x.stl")]) == 2
     if (MODEL_DIR / "model.pt").exists():
-        assert main(["export", str(path), "--out", str(tmp_path / "x.obj")]) == 1
+        # Without the physics path, a pattern no slot covers is a typed, named error.
+        assert main(["export", str(path), "--out", str(tmp_path / "x.obj"),
+                     "--physics", "never"]) == 1
         assert "no NSM slot" in capsys.readouterr().err
