@@ -2,7 +2,8 @@
 
 Views never change the pattern themselves: they build a candidate pattern and call
 `edit` / `replace`, which validate it *before* pushing an undo command. A refused edit
-leaves the document untouched and emits `message`.
+leaves the document untouched and emits `message`. Qt-free: its events are plain
+callback lists (`commands.Event`), so the session and its tests need no display.
 """
 
 from __future__ import annotations
@@ -10,15 +11,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from PySide6.QtCore import QObject, Signal
-from PySide6.QtGui import QUndoStack
-
 from nsm_core.errors import PatternError
 from nsm_core.panels import SlotAssignment, load_registry, supported_panels
-from nsm_core.pattern import validate
+from nsm_core.pattern import load_pattern, validate
 from nsm_core.pattern.model import SewingPattern
 
-from .commands import DragHandleCommand, NewDocumentCommand, SetPatternCommand
+from .commands import DragHandleCommand, Event, NewDocumentCommand, SetPatternCommand, UndoStack
 
 VARIANTS_KEY = "nsm_group_variants"  # pattern.properties entry: group → variant type name
 
@@ -61,16 +59,14 @@ def without_panels(pattern: SewingPattern, names: list[str]) -> SewingPattern | 
     return sub
 
 
-class Document(QObject):
-    """The edited garment. Signals: pattern_changed(structural), path_changed(), message(str)."""
+class Document:
+    """The edited garment. Events: pattern_changed(structural), path_changed(), message(str)."""
 
-    pattern_changed = Signal(bool)
-    path_changed = Signal()
-    message = Signal(str)
-
-    def __init__(self, pattern: SewingPattern, path: str | Path | None = None, parent=None):
-        super().__init__(parent)
-        self.undo_stack = QUndoStack(self)
+    def __init__(self, pattern: SewingPattern, path: str | Path | None = None):
+        self.pattern_changed = Event()
+        self.path_changed = Event()
+        self.message = Event()
+        self.undo_stack = UndoStack()
         self._pattern = pattern
         self._path = Path(path) if path else None
         self._analyse()
@@ -191,3 +187,16 @@ class Document(QObject):
         """Recompute the slot assignment and the encodable part (structure only)."""
         encodable, self._unsupported = encodable_part(self._pattern)
         self._slots = {} if encodable is None else supported_panels(encodable)[0]
+
+
+def load_any(path: str | Path) -> SewingPattern:
+    """Load a pattern file (ours, Korosteleva templates/specifications, GarmentCode).
+
+    Raises PatternError with a message fit for the status bar.
+    """
+    try:
+        return load_pattern(path)
+    except PatternError:
+        raise
+    except OSError as exc:  # a guard: load_pattern already maps read errors
+        raise PatternError(f"cannot read {path}: {exc}") from None

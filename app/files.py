@@ -14,12 +14,11 @@ from pathlib import Path
 from PySide6.QtCore import QObject, QSettings, QStandardPaths, QTimer, Signal
 
 from nsm_core.assets import EXAMPLES_DIR
-from nsm_core.errors import PatternError
 from nsm_core.pattern import load_pattern, save_pattern
 from nsm_core.pattern.io import atomic_write_text
 from nsm_core.pattern.model import SewingPattern
 
-from .document import Document
+from .document import Document, load_any  # noqa: F401 - load_any: the app's file entry
 
 DATA_DIR_ENV = "NSM_STUDIO_DATA_DIR"
 AUTOSAVE_MS = 60_000
@@ -81,6 +80,10 @@ class Autosaver(QObject):
     """Writes the document to a recovery file every `interval_ms` while it has unsaved
     changes; a clean exit deletes it, so a file found at start-up means a crash.
 
+    "Unsaved changes not yet autosaved" is judged by the undo stack's revision, which
+    moves when a drag's later steps merge into its command too: the file always holds
+    the document's latest state (the pattern file first, then its note, each atomic).
+
     Signal `saved(path)` after each write.
     """
 
@@ -92,7 +95,7 @@ class Autosaver(QObject):
         self.timer = QTimer(self)
         self.timer.setInterval(int(interval_ms))
         self.timer.timeout.connect(self.save_now)
-        self._saved_index: int | None = None
+        self._saved_revision: int | None = None
 
     @property
     def recovery_path(self) -> Path:
@@ -117,14 +120,14 @@ class Autosaver(QObject):
         stack = self.doc.undo_stack
         if not self.doc.is_modified():
             self._drop_files()  # back at the saved state: nothing to recover
-            self._saved_index = None
+            self._saved_revision = None
             return False
-        if self._saved_index == stack.index():
+        if self._saved_revision == stack.revision:
             return False
         save_pattern(self.doc.pattern, self.recovery_path)
         meta = {"path": str(self.doc.path) if self.doc.path else None, "time": time.time()}
         atomic_write_text(self.meta_path, json.dumps(meta))
-        self._saved_index = stack.index()
+        self._saved_revision = stack.revision
         self.saved.emit(str(self.recovery_path))
         return True
 
@@ -149,7 +152,7 @@ class Autosaver(QObject):
     def discard(self) -> None:
         """Delete the recovery file (clean exit, or the user declined recovery)."""
         self._drop_files()
-        self._saved_index = None
+        self._saved_revision = None
 
     def _drop_files(self) -> None:
         for p in (self.recovery_path, self.meta_path):
@@ -157,16 +160,3 @@ class Autosaver(QObject):
                 p.unlink()
             except FileNotFoundError:
                 pass
-
-
-def load_any(path: str | Path) -> SewingPattern:
-    """Load a pattern file (ours, Korosteleva templates/specifications, GarmentCode).
-
-    Raises PatternError with a message fit for the status bar.
-    """
-    try:
-        return load_pattern(path)
-    except PatternError:
-        raise
-    except OSError as exc:  # a guard: load_pattern already maps read errors
-        raise PatternError(f"cannot read {path}: {exc}") from None

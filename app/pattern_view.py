@@ -8,226 +8,53 @@ survives) and rebuilds them only when the pattern's structure changes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from itertools import count
 
 import numpy as np
-from PySide6.QtCore import QPoint, QPointF, QRect, QRectF, Qt, Signal
-from PySide6.QtGui import (
-    QBrush,
-    QColor,
-    QFont,
-    QFontMetricsF,
-    QPainter,
-    QPainterPath,
-    QPen,
-    QPolygonF,
+from PySide6.QtCore import QPointF, QRectF, Qt, Signal
+from PySide6.QtGui import QBrush, QColor, QPainter, QPainterPath, QPen
+from PySide6.QtWidgets import QGraphicsItem, QGraphicsPathItem, QGraphicsScene, QGraphicsView
+
+from nsm_core.colors import panel_color
+from nsm_core.pattern.edit import HandleKey, move_handle
+from nsm_core.pattern.geometry import sample_edge
+from nsm_core.pattern.model import EdgeRef, SewingPattern
+
+from .document import Document, structure_key
+from .pattern_items import (
+    GREY,
+    Drag,
+    EdgeItem,
+    HandleItem,
+    PanelItem,
+    PanelItems,
+    TagItem,
+    add_panel_items,
+    best_layout,
+    cosmetic_pen,
+    draw_grid,
+    draw_scale_bar,
+    edge_text,
+    pick_item,
+    polygon_path,
+    preview_items,
+    qcolor,
+    start_drag,
 )
-from PySide6.QtWidgets import (
-    QGraphicsItem,
-    QGraphicsPathItem,
-    QGraphicsRectItem,
-    QGraphicsScene,
-    QGraphicsView,
-)
 
-from nsm_core.colors import panel_color, stitch_color
-from nsm_core.panels import load_registry
-from nsm_core.pattern.edit import HandleKey, mirror_partner, move_handle, vertex_correspondence
-from nsm_core.pattern.geometry import control_points, edge_length, sample_edge
-from nsm_core.pattern.model import EdgeRef, Panel, SewingPattern
-from nsm_core.pattern.svg import layout_panels
-
-from .document import Document
-
-HANDLE_PX = 8.0
-PICK_PX = 6  # pick tolerance around the cursor, pixels
-GREY = "#b4b4b4"
 MIN_SCALE, MAX_SCALE = 0.4, 200.0  # pixels per cm
-
-
-def _qcolor(hex_color: str, alpha: int = 255) -> QColor:
-    c = QColor(hex_color)
-    c.setAlpha(alpha)
-    return c
-
-
-def _pen(color: QColor | str, width: float = 1.5, style=Qt.PenStyle.SolidLine) -> QPen:
-    pen = QPen(QColor(color) if isinstance(color, str) else color, width)
-    pen.setCosmetic(True)  # width in pixels, whatever the zoom
-    pen.setStyle(style)
-    pen.setCapStyle(Qt.PenCapStyle.RoundCap)
-    pen.setJoinStyle(Qt.PenJoinStyle.RoundJoin)
-    return pen
-
-
-class TagItem(QGraphicsItem):
-    """A small label with a rounded background, constant size on screen."""
-
-    def __init__(self, text: str = "", fg: str = "#202020", bg: str = "#ffffff",
-                 bg_alpha: int = 220, bold: bool = False, parent=None):
-        super().__init__(parent)
-        self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemIgnoresTransformations)
-        self.setAcceptedMouseButtons(Qt.MouseButton.NoButton)
-        self._font = QFont()
-        self._font.setPointSizeF(8.5)
-        self._font.setBold(bold)
-        self._fg, self._bg = QColor(fg), _qcolor(bg, bg_alpha)
-        self._text = ""
-        self._rect = QRectF()
-        self.set_text(text)
-
-    def set_text(self, text: str) -> None:
-        """Change the label."""
-        if text == self._text:
-            return
-        self.prepareGeometryChange()
-        self._text = text
-        w = QFontMetricsF(self._font).horizontalAdvance(text) + 8
-        h = QFontMetricsF(self._font).height() + 2
-        self._rect = QRectF(-w / 2, -h / 2, w, h)
-
-    def text(self) -> str:
-        """The label."""
-        return self._text
-
-    def boundingRect(self) -> QRectF:  # noqa: N802 - Qt's name
-        """Item-local bounds (pixels)."""
-        return self._rect
-
-    def paint(self, painter: QPainter, option, widget=None) -> None:
-        """Rounded box + text."""
-        painter.setRenderHint(QPainter.RenderHint.Antialiasing)
-        painter.setPen(Qt.PenStyle.NoPen)
-        painter.setBrush(self._bg)
-        painter.drawRoundedRect(self._rect, 4, 4)
-        painter.setPen(self._fg)
-        painter.setFont(self._font)
-        painter.drawText(self._rect, Qt.AlignmentFlag.AlignCenter, self._text)
-
-
-class HandleItem(QGraphicsRectItem):
-    """A draggable vertex (square) or curve control point (circle); fixed pixel size."""
-
-    def __init__(self, key: HandleKey, color: str):
-        s = HANDLE_PX if not key.is_control else HANDLE_PX - 1
-        super().__init__(-s / 2, -s / 2, s, s)
-        self.key = key
-        self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemIgnoresTransformations)
-        self.setAcceptHoverEvents(True)
-        self.setCursor(Qt.CursorShape.SizeAllCursor)
-        self._fill = QColor("#ffffff") if not key.is_control else _qcolor(color)
-        self.setBrush(self._fill)
-        self.setPen(_pen("#303030", 1.2))
-        self.setZValue(10)
-
-    def paint(self, painter: QPainter, option, widget=None) -> None:
-        """Square for vertices, circle for control points."""
-        painter.setRenderHint(QPainter.RenderHint.Antialiasing)
-        painter.setPen(self.pen())
-        painter.setBrush(self.brush())
-        if self.key.is_control:
-            painter.drawEllipse(self.rect())
-        else:
-            painter.drawRect(self.rect())
-
-    def hoverEnterEvent(self, event) -> None:  # noqa: N802 - Qt's name
-        """Highlight under the cursor."""
-        self.setBrush(QColor("#ffd54f"))
-        super().hoverEnterEvent(event)
-
-    def hoverLeaveEvent(self, event) -> None:  # noqa: N802 - Qt's name
-        """Back to normal."""
-        self.setBrush(self._fill)
-        super().hoverLeaveEvent(event)
-
-
-class EdgeItem(QGraphicsPathItem):
-    """One panel edge (its outline stroke); hover/selection show its length."""
-
-    def __init__(self, ref: EdgeRef, pen: QPen):
-        super().__init__()
-        self.ref = ref
-        self.base_pen = pen
-        self.setPen(pen)
-        self.setZValue(3)
-
-
-class PanelItem(QGraphicsPathItem):
-    """A panel's filled outline."""
-
-    def __init__(self, name: str, fill: QColor):
-        super().__init__()
-        self.name = name
-        self.base_fill = QColor(fill)
-        self.setBrush(QBrush(fill))
-        self.setPen(Qt.PenStyle.NoPen)
-        self.setZValue(0)
-
-
-@dataclass
-class _Drag:
-    """A handle drag in progress: the pattern it started from and the mirror to apply."""
-
-    key: HandleKey
-    start: SewingPattern
-    mirror: tuple[str, np.ndarray] | None
-    serial: int
-
-
-def edge_path(panel: Panel, i: int, off: np.ndarray, move: bool = True,
-              path: QPainterPath | None = None) -> QPainterPath:
-    """QPainterPath of edge i in scene coordinates (exact Béziers, sampled circle arcs)."""
-    e = panel.edges[i]
-    path = path if path is not None else QPainterPath()
-
-    def q(p) -> QPointF:
-        return QPointF(float(p[0] + off[0]), float(-(p[1] + off[1])))
-
-    p0, p1 = panel.vertices[e.start], panel.vertices[e.end]
-    if move:
-        path.moveTo(q(p0))
-    if e.kind == "quadratic":
-        (c,) = control_points(panel, e)
-        path.quadTo(q(c), q(p1))
-    elif e.kind == "cubic":
-        c1, c2 = control_points(panel, e)
-        path.cubicTo(q(c1), q(c2), q(p1))
-    elif e.kind == "circle":
-        for p in sample_edge(panel, e, 33)[1:]:
-            path.lineTo(q(p))
-    else:
-        path.lineTo(q(p1))
-    return path
-
-
-def panel_path(panel: Panel, off: np.ndarray) -> QPainterPath:
-    """Closed filled outline of a panel in scene coordinates."""
-    path = QPainterPath()
-    for i in range(len(panel.edges)):
-        edge_path(panel, i, off, move=(i == 0), path=path)
-    path.closeSubpath()
-    return path
-
-
-def polygon_path(points: np.ndarray, off: np.ndarray) -> QPainterPath:
-    """Closed polygon (K, 2) panel-local cm → scene path."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    path = QPainterPath()
-    if len(pts):
-        path.addPolygon(QPolygonF([QPointF(x + off[0], -(y + off[1])) for x, y in pts]))
-        path.closeSubpath()
-    return path
 
 
 class PatternView(QGraphicsView):
     """Panels of the document laid flat; drag handles to edit (through the document).
 
-    Signals: panel_selected(name or ''), hover_info(text) for the status bar.
+    Signals: panel_selected(name or ''), hover_info(text) for the status bar,
+    notice(text) for what the user should know (a mirror that cannot be applied).
     """
 
     panel_selected = Signal(str)
     hover_info = Signal(str)
+    notice = Signal(str)
 
     def __init__(self, doc: Document, parent=None):
         super().__init__(parent)
@@ -246,6 +73,7 @@ class PatternView(QGraphicsView):
         self.symmetric = False
         self._show_ghost = True
         self._offsets: dict[str, np.ndarray] = {}
+        self._parts: dict[str, PanelItems] = {}
         self._panels: dict[str, PanelItem] = {}
         self._edges: dict[str, list[EdgeItem]] = {}
         self._handles: dict[HandleKey, HandleItem] = {}
@@ -259,11 +87,12 @@ class PatternView(QGraphicsView):
         self._hover_edge: EdgeRef | None = None
         self._selected_edge: EdgeRef | None = None
         self._selected_panel = ""
-        self._drag: _Drag | None = None
+        self._drag: Drag | None = None
         self._pan_from: QPointF | None = None
         self._space = False
         self._serial = count(1)
         self._structure = None
+        self._warned: set[EdgeRef] = set()
         self.doc.pattern_changed.connect(self._on_pattern_changed)
         self._rebuild()
         self.scale(4.0, 4.0)
@@ -300,6 +129,21 @@ class PatternView(QGraphicsView):
         self._restyle()
         self.panel_selected.emit(name)
 
+    def select_edge(self, panel: str, edge: int) -> None:
+        """Select one edge (and its panel), e.g. a seam picked in the seam check."""
+        if panel not in self._panels:
+            return
+        self._selected_edge = EdgeRef(panel, edge)
+        self.select_panel(panel)
+        self._restyle()
+        self._update_length_tag()
+        self.centerOn(self._edges[panel][edge].sceneBoundingRect().center())
+
+    def set_seam_warnings(self, refs: set[EdgeRef]) -> None:
+        """Mark the edges of mismatched seams (drawn dashed red over their colour)."""
+        self._warned = set(refs)
+        self._restyle()
+
     def relayout(self) -> None:
         """Lay the panels out flat again (after edits made them overlap)."""
         self._offsets = {}
@@ -327,37 +171,14 @@ class PatternView(QGraphicsView):
         self._sync_ghosts()
 
     def set_preview(self, pattern: SewingPattern | None) -> None:
-        """Dashed outlines of a pattern to preview (the interpolation), or None to clear."""
+        """Dashed outlines of a pattern to preview (the blend), or None to clear."""
         for item in self._preview:
             self.scene().removeItem(item)
-        self._preview = []
-        if pattern is None:
-            return
-        for name, panel in pattern.panels.items():
-            if name not in self._offsets:
-                continue
-            item = QGraphicsPathItem(panel_path(panel, self._offsets[name]))
-            item.setPen(_pen("#1b1b1b", 1.6, Qt.PenStyle.DashLine))
-            item.setZValue(8)
-            item.setAcceptedMouseButtons(Qt.MouseButton.NoButton)
-            self.scene().addItem(item)
-            self._preview.append(item)
+        self._preview = [] if pattern is None else preview_items(self.scene(), pattern,
+                                                                 self._offsets)
 
     def _layout(self, pattern: SewingPattern) -> dict[str, np.ndarray]:
-        """Flat-lay offsets whose rows best fill this view's shape (largest fit scale)."""
-        vw, vh = max(self.viewport().width(), 400), max(self.viewport().height(), 400)
-        best, best_scale = None, -1.0
-        for row_width in (60, 90, 120, 160, 200, 260, 340, 450, 600):
-            offsets = layout_panels(pattern, row_width=row_width)
-            lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
-            for name, p in pattern.panels.items():
-                pts = p.vertices + offsets[name]
-                lo, hi = np.minimum(lo, pts.min(0)), np.maximum(hi, pts.max(0))
-            w, h = np.maximum(hi - lo, 1e-6)
-            scale = min(vw / w, vh / h)
-            if scale > best_scale * 1.02:  # prefer the earlier (narrower) on near ties
-                best, best_scale = offsets, scale
-        return best
+        return best_layout(pattern, self.viewport().width(), self.viewport().height())
 
     # --- building / syncing ------------------------------------------------------------
     def _on_pattern_changed(self, structural: bool) -> None:
@@ -368,21 +189,17 @@ class PatternView(QGraphicsView):
             self._sync()
 
     def _structure_changed(self) -> bool:
-        from .document import structure_key
-
         return structure_key(self.doc.pattern) != self._structure
 
     def _rebuild(self) -> None:
         """Drop every item and build them for the current pattern."""
-        from .document import structure_key
-
         pattern = self.doc.pattern
         self._structure = structure_key(pattern)
         scene = self.scene()
         for item in list(scene.items()):
             if item.parentItem() is None:
                 scene.removeItem(item)
-        self._panels, self._edges, self._handles = {}, {}, {}
+        self._panels, self._edges, self._handles, self._parts = {}, {}, {}, {}
         self._ctrl_lines, self._stitch_tags, self._name_tags = {}, {}, {}
         self._ghosts, self._preview = {}, []
         self._hover_edge = None
@@ -400,57 +217,14 @@ class PatternView(QGraphicsView):
         unsupported = set(self.doc.unsupported)
         for pi, (name, panel) in enumerate(pattern.panels.items()):
             color = GREY if name in unsupported else panel_color(pi)
-            item = PanelItem(name, _qcolor(color, 80))
-            scene.addItem(item)
-            self._panels[name] = item
-            edges = []
-            for i, _ in enumerate(panel.edges):
-                ref = EdgeRef(name, i)
-                k = stitch_of.get(ref)
-                if k is None:
-                    pen = _pen(QColor(color).darker(160), 1.6)
-                else:
-                    pen = _pen(stitch_color(k), 3.0)
-                    tag = TagItem(str(k + 1), fg="#ffffff", bg=stitch_color(k), bg_alpha=255,
-                                  bold=True)
-                    tag.setZValue(6)
-                    scene.addItem(tag)
-                    self._stitch_tags[ref] = tag
-                e = EdgeItem(ref, pen)
-                scene.addItem(e)
-                edges.append(e)
-            self._edges[name] = edges
-            for i in range(len(panel.vertices)):
-                key = HandleKey(name, i)
-                h = HandleItem(key, color)
-                scene.addItem(h)
-                self._handles[key] = h
-            for j, e in enumerate(panel.edges):
-                n_ctrl = len(control_points(panel, e))
-                for c in range(n_ctrl):
-                    key = HandleKey(name, c, j)
-                    h = HandleItem(key, QColor(color).darker(130).name())
-                    scene.addItem(h)
-                    self._handles[key] = h
-                if n_ctrl:
-                    line = QGraphicsPathItem()
-                    line.setPen(_pen("#808080", 1.0, Qt.PenStyle.DashLine))
-                    line.setZValue(4)
-                    line.setAcceptedMouseButtons(Qt.MouseButton.NoButton)
-                    scene.addItem(line)
-                    self._ctrl_lines[(name, j)] = line
-            label = name + (" (not encodable)" if name in unsupported else "")
-            tag = TagItem(label, fg="#202020", bg="#ffffff", bg_alpha=170, bold=True)
-            tag.setZValue(7)
-            scene.addItem(tag)
-            self._name_tags[name] = tag
-            ghost = QGraphicsPathItem()
-            ghost.setPen(_pen(_qcolor("#303030", 110), 1.2, Qt.PenStyle.DotLine))
-            ghost.setZValue(2)
-            ghost.setAcceptedMouseButtons(Qt.MouseButton.NoButton)
-            ghost.setVisible(self._show_ghost)
-            scene.addItem(ghost)
-            self._ghosts[name] = ghost
+            parts = add_panel_items(scene, name, panel, color, stitch_of,
+                                    name in unsupported, self._show_ghost)
+            self._parts[name] = parts
+            self._panels[name], self._edges[name] = parts.panel, parts.edges
+            self._handles.update(parts.handles)
+            self._ctrl_lines.update(parts.ctrl_lines)
+            self._stitch_tags.update(parts.stitch_tags)
+            self._name_tags[name], self._ghosts[name] = parts.name_tag, parts.ghost
         self._length_tag = TagItem("", fg="#ffffff", bg="#303030", bg_alpha=225, bold=True)
         self._length_tag.setZValue(20)
         self._length_tag.setVisible(False)
@@ -462,32 +236,8 @@ class PatternView(QGraphicsView):
 
     def _sync(self) -> None:
         """Move every item to the current geometry (structure unchanged)."""
-        pattern = self.doc.pattern
-        for name, panel in pattern.panels.items():
-            off = self._offsets[name]
-            self._panels[name].setPath(panel_path(panel, off))
-            for i, item in enumerate(self._edges[name]):
-                item.setPath(edge_path(panel, i, off))
-                tag = self._stitch_tags.get(item.ref)
-                if tag is not None:
-                    mid = sample_edge(panel, panel.edges[i], 3)[1]
-                    tag.setPos(self.scene_point(name, mid))
-            for i, v in enumerate(panel.vertices):
-                self._handles[HandleKey(name, i)].setPos(self.scene_point(name, v))
-            for j, e in enumerate(panel.edges):
-                cps = control_points(panel, e)
-                if not len(cps):
-                    continue
-                for c, cp in enumerate(cps):
-                    self._handles[HandleKey(name, c, j)].setPos(self.scene_point(name, cp))
-                # The control polygon start → controls → end shows how the curve is pulled.
-                poly = [panel.vertices[e.start], *cps, panel.vertices[e.end]]
-                path = QPainterPath(self.scene_point(name, poly[0]))
-                for q in poly[1:]:
-                    path.lineTo(self.scene_point(name, q))
-                self._ctrl_lines[(name, j)].setPath(path)
-            centre = panel.vertices.mean(0)
-            self._name_tags[name].setPos(self.scene_point(name, centre))
+        for name, panel in self.doc.pattern.panels.items():
+            self._parts[name].sync(panel, self._offsets[name])
         self._sync_ghosts()
         self._restyle()
         self._update_length_tag()
@@ -503,7 +253,8 @@ class PatternView(QGraphicsView):
         for name, item in self._panels.items():
             sel = name == self._selected_panel
             # A wide halo under the edge strokes, and a stronger fill.
-            item.setPen(_pen(_qcolor("#1e88e5", 150), 9.0) if sel else QPen(Qt.PenStyle.NoPen))
+            halo = cosmetic_pen(qcolor("#1e88e5", 150), 9.0)
+            item.setPen(halo if sel else QPen(Qt.PenStyle.NoPen))
             fill = QColor(item.base_fill)
             fill.setAlpha(150 if sel else item.base_fill.alpha())
             item.setBrush(QBrush(fill))
@@ -514,6 +265,11 @@ class PatternView(QGraphicsView):
                     pen.setWidthF(e.base_pen.widthF() + 2.5)
                     pen.setColor(QColor("#ff9800") if e.ref == self._selected_edge
                                  else e.base_pen.color().lighter(115))
+                    e.setPen(pen)
+                elif e.ref in self._warned:
+                    pen = QPen(e.base_pen)
+                    pen.setColor(QColor("#d32f2f"))
+                    pen.setStyle(Qt.PenStyle.DashLine)
                     e.setPen(pen)
                 else:
                     e.setPen(e.base_pen)
@@ -527,34 +283,15 @@ class PatternView(QGraphicsView):
         if ref is None or ref.panel not in pattern.panels:
             tag.setVisible(False)
             return
+        tag.set_text(edge_text(pattern, ref))
         panel = pattern.panels[ref.panel]
-        e = panel.edges[ref.edge]
-        length = edge_length(panel, e)
-        text = f"{ref.panel} · edge {ref.edge} · {length:.1f} cm"
-        partner = pattern.stitch_partner(ref)
-        if partner is not None:
-            lp = edge_length(pattern.panels[partner.panel], pattern.panels[partner.panel]
-                             .edges[partner.edge])
-            text += f"  (sewn to {partner.panel} {partner.edge}: {lp:.1f} cm)"
-        tag.set_text(text)
-        pts = sample_edge(panel, e, 5)
-        pos = self.scene_point(ref.panel, pts[2])
-        tag.setPos(pos + QPointF(0, -18 / max(self.transform().m11(), 1e-6)))
+        mid = sample_edge(panel, panel.edges[ref.edge], 5)[2]
+        lift = -18 / max(self.transform().m11(), 1e-6)  # 18 px above the edge
+        tag.setPos(self.scene_point(ref.panel, mid) + QPointF(0, lift))
         tag.setVisible(True)
 
-    # --- picking ---------------------------------------------------------------------------
     def _pick(self, pos) -> QGraphicsItem | None:
-        """Topmost handle, else edge, else panel under view position `pos`."""
-        rect = QRect(int(pos.x()) - PICK_PX, int(pos.y()) - PICK_PX, 2 * PICK_PX, 2 * PICK_PX)
-        items = self.items(rect)
-        for kind in (HandleItem, EdgeItem):
-            hits = [i for i in items if isinstance(i, kind)]
-            if hits:
-                return hits[0]
-        for i in self.items(QPoint(int(pos.x()), int(pos.y()))):
-            if isinstance(i, PanelItem):
-                return i
-        return None
+        return pick_item(self, pos)
 
     # --- mouse / keys ------------------------------------------------------------------------
     def mousePressEvent(self, event) -> None:  # noqa: N802 - Qt's name
@@ -649,15 +386,8 @@ class PatternView(QGraphicsView):
 
     # --- dragging (also the programmatic entry point for tests) ---------------------------
     def _start_drag(self, key: HandleKey) -> None:
-        pattern = self.doc.pattern
-        mirror = None
-        if self.symmetric:
-            partner = mirror_partner(pattern, self.doc.slots, load_registry(), key.panel) \
-                or key.panel  # no partner piece: the panel's own left/right halves
-            match = vertex_correspondence(pattern, key.panel, partner)
-            if match is not None:
-                mirror = (partner, match)
-        self._drag = _Drag(key, pattern, mirror, next(self._serial))
+        self._drag = start_drag(self.doc, key, self.symmetric, next(self._serial),
+                                self.notice.emit)
 
     def begin_drag(self, key: HandleKey) -> None:
         """Start dragging a handle (as a mouse press on it does)."""
@@ -680,37 +410,12 @@ class PatternView(QGraphicsView):
 
     # --- painting -----------------------------------------------------------------------------
     def drawBackground(self, painter: QPainter, rect: QRectF) -> None:  # noqa: N802
-        """Paper colour and a cm grid (1/5/10 cm minor, 10/50 cm major lines)."""
-        painter.setRenderHint(QPainter.RenderHint.Antialiasing, False)  # crisp and cheap
-        painter.fillRect(rect, QColor("#fafaf7"))
-        px = self.transform().m11()
-        minor = next((s for s in (1.0, 5.0, 10.0, 50.0) if s * px >= 7), 100.0)
-        major = 10.0 if minor < 10 else 50.0 if minor < 50 else 500.0
-        for step, color in ((minor, "#ececec"), (major, "#d2d2d2")):
-            painter.setPen(_pen(color, 1.0))
-            x0 = np.floor(rect.left() / step) * step
-            y0 = np.floor(rect.top() / step) * step
-            xs = np.arange(x0, rect.right() + step, step)
-            ys = np.arange(y0, rect.bottom() + step, step)
-            for x in xs:
-                painter.drawLine(QPointF(x, rect.top()), QPointF(x, rect.bottom()))
-            for y in ys:
-                painter.drawLine(QPointF(rect.left(), y), QPointF(rect.right(), y))
+        """Paper and the cm grid."""
+        draw_grid(painter, rect, self.transform().m11())
 
     def drawForeground(self, painter: QPainter, rect: QRectF) -> None:  # noqa: N802
-        """A scale bar in the lower-left corner of the view."""
-        painter.save()
-        painter.resetTransform()
-        px = self.transform().m11()
-        length_cm = next((s for s in (1, 2, 5, 10, 20, 50, 100) if s * px >= 60), 200)
-        w = length_cm * px
-        h = self.viewport().height()
-        painter.setPen(_pen("#404040", 2.0))
-        painter.drawLine(QPointF(14, h - 16), QPointF(14 + w, h - 16))
-        painter.drawLine(QPointF(14, h - 21), QPointF(14, h - 11))
-        painter.drawLine(QPointF(14 + w, h - 21), QPointF(14 + w, h - 11))
-        painter.drawText(QPointF(18, h - 22), f"{length_cm} cm")
-        painter.restore()
+        """The scale bar."""
+        draw_scale_bar(painter, self.transform().m11(), self.viewport().height())
 
     def close_view(self) -> None:
         """Disconnect from the document (napari style: views unsubscribe on close)."""

@@ -1,13 +1,28 @@
-"""Physics refine off the GUI thread (the mesh transfer lives in nsm_core.drape.transfer)."""
+"""Physics drapes that never block the editor, Qt-free.
+
+The real simulator runs in a long-lived child process (`DrapeServer`): the GUI process
+keeps only a waiting thread, so no solver step or set-up stage holds its GIL, and the
+body and its signed distance are built once per session. Progress is determinate from
+the first second: the set-up stages (body, panel mesh, collision field) count as the
+first 15 %, the simulated time as the next 80 %, the quality check as the rest. Cancel
+asks the child to stop at its next frame and, if it has not answered within
+`CANCEL_GRACE_S`, ends the child (the next drape starts a fresh one).
+
+Tests pass `drape_fn` (drape_pattern's signature), which then runs on a thread here.
+"""
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import threading
 import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
-from PySide6.QtCore import QThread, Signal
+import numpy as np
 
-from nsm_core.drape import DrapeCancelled, build_box_mesh, drape_pattern
+from nsm_core.drape import DrapeCancelled, build_box_mesh
 from nsm_core.drape.transfer import init_from_readout, readout_from_box
 from nsm_core.errors import NSMError
 from nsm_core.pattern.model import SewingPattern
@@ -15,58 +30,194 @@ from nsm_core.readout import ReadoutMesh
 
 REFINE_SECONDS = 1.0  # simulated seconds for "Drape with physics" from the NSM mesh
 SCRATCH_SECONDS = 2.0  # simulated seconds for "Simulate from scratch"
-class DrapeJob(QThread):
-    """One physics run on its own thread: from scratch, or refining from an NSM mesh.
+CANCEL_GRACE_S = 0.6  # after this, a cancel that the solver has not honoured ends the child
+SETUP_SHARE, SIM_SHARE = 0.15, 0.80  # progress: set-up stages, then the simulated time
 
-    Signals: progress(fraction, message), finished_ok(ReadoutMesh, info dict),
-    failed(message), cancelled(). `cancel()` is safe from the GUI thread.
+
+@dataclass
+class DrapeOutcome:
+    """A finished drape: the mesh and what the status bar says about it."""
+
+    mesh: ReadoutMesh
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+def _child_main(conn, cancel_flag) -> None:
+    """The drape server: body and collision field once, then one request at a time."""
+    from nsm_core.body import load_body
+    from nsm_core.drape import drape_pattern
+    from nsm_core.drape.sdf import MeshSignedDistance
+
+    body = sdf = None
+    while True:
+        try:
+            req = conn.recv()
+        except EOFError:
+            return
+        if req is None:
+            return
+        pattern, init, seconds = req
+
+        def progress(f: float, m: str, _c=conn) -> None:
+            _c.send(("progress", SETUP_SHARE + SIM_SHARE * float(f), str(m)))
+
+        try:
+            if body is None:
+                conn.send(("progress", 0.02, "loading the body"))
+                body = load_body(kind="collision")
+                conn.send(("progress", 0.08, "building the collision field"))
+                sdf = MeshSignedDistance.from_trimesh(body)
+            conn.send(("progress", SETUP_SHARE, "meshing the panels"))
+            res = drape_pattern(pattern, body=body, init_mesh=init, sim_seconds=seconds,
+                                signed_distance=sdf, progress=progress,
+                                cancel=cancel_flag.is_set)
+            q = res.quality
+            conn.send(("done", np.asarray(res.positions), float(res.wall_seconds),
+                       float(res.sim_seconds), None if q is None else bool(q)))
+        except DrapeCancelled:
+            conn.send(("cancelled",))
+        except Exception as exc:  # noqa: BLE001 - reported to the editor, never fatal
+            conn.send(("failed", f"{type(exc).__name__}: {exc}"))
+
+
+class DrapeServer:
+    """The child process and its pipe; `run()` is called from one waiting thread."""
+
+    def __init__(self) -> None:
+        self._proc = None
+        self._conn = None
+        self._cancel = None
+        self._lock = threading.Lock()
+
+    def _ensure(self) -> None:
+        if self._proc is not None and self._proc.is_alive():
+            return
+        ctx = mp.get_context("spawn")  # never fork a process that holds Qt and torch
+        self._conn, child = ctx.Pipe()
+        self._cancel = ctx.Event()
+        self._proc = ctx.Process(target=_child_main, args=(child, self._cancel), daemon=True,
+                                 name="nsm-drape")
+        self._proc.start()
+        child.close()
+
+    def run(self, pattern: SewingPattern, init: np.ndarray | None, seconds: float,
+            progress: Callable[[float, str], None], cancelled: Callable[[], bool]) -> tuple:
+        """Drape in the child; returns its ('done', positions, wall, sim, quality) reply.
+        Raises DrapeCancelled (within ~1 s of `cancelled()`) or NSMError."""
+        with self._lock:
+            self._ensure()
+            self._cancel.clear()
+            self._conn.send((pattern, init, seconds))
+            asked = None
+            while True:
+                if cancelled() and asked is None:
+                    asked = time.monotonic()
+                    self._cancel.set()
+                if asked is not None and time.monotonic() - asked > CANCEL_GRACE_S:
+                    self.close()  # the solver is in a set-up stage: end it, start afresh later
+                    raise DrapeCancelled("drape cancelled")
+                if not self._conn.poll(0.05):
+                    if not self._proc.is_alive():
+                        self.close()
+                        raise NSMError("the physics process ended unexpectedly")
+                    continue
+                msg = self._conn.recv()
+                if msg[0] == "progress":
+                    progress(msg[1], msg[2])
+                elif msg[0] == "cancelled":
+                    raise DrapeCancelled("drape cancelled")
+                elif msg[0] == "failed":
+                    raise NSMError(msg[1])
+                else:
+                    return msg
+
+    def close(self) -> None:
+        """End the child process."""
+        proc, self._proc = self._proc, None
+        if proc is not None:
+            proc.terminate()
+            proc.join(2.0)
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+
+
+class DrapeJob:
+    """One physics run: from scratch, or refining from an NSM mesh.
+
+    Callbacks (run through `post`, on the owner's thread): progress(fraction, message),
+    done(DrapeOutcome), failed(message), cancelled(), finished() after any of them.
     """
 
-    progress = Signal(float, str)
-    finished_ok = Signal(object, object)
-    failed = Signal(str)
-    cancelled = Signal()
-
-    def __init__(self, pattern: SewingPattern, start: ReadoutMesh | None = None,
-                 sim_seconds: float | None = None, drape_fn: Any = None, parent=None):
-        super().__init__(parent)
+    def __init__(self, pattern: SewingPattern, post: Callable[[Callable[[], None]], None],
+                 start: ReadoutMesh | None = None, sim_seconds: float | None = None,
+                 drape_fn: Any = None, server: DrapeServer | None = None,
+                 on_progress=None, on_done=None, on_failed=None, on_cancelled=None,
+                 on_finished=None):
         self._pattern = pattern.copy()
         self._start = start
         self._seconds = sim_seconds if sim_seconds is not None else (
             REFINE_SECONDS if start is not None else SCRATCH_SECONDS)
-        self._drape = drape_fn or drape_pattern  # tests pass a fast stand-in
-        self._cancel = False
+        self._drape = drape_fn
+        self._server = server
+        self._post = post
+        self._cb = {"progress": on_progress, "done": on_done, "failed": on_failed,
+                    "cancelled": on_cancelled, "finished": on_finished}
+        self._cancel = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="nsm-drape-wait", daemon=True)
 
     @property
     def from_scratch(self) -> bool:
         """True when the run starts from the box mesh at rest."""
         return self._start is None
 
-    def cancel(self) -> None:
-        """Ask the simulation to stop at its next frame."""
-        self._cancel = True
+    def start(self) -> None:
+        """Begin (returns at once)."""
+        self._thread.start()
 
-    def run(self) -> None:
-        """Build the start positions, simulate, and report (never raises)."""
+    def cancel(self) -> None:
+        """Ask the simulation to stop (within about a second)."""
+        self._cancel.set()
+
+    def wait(self, timeout_s: float = 60.0) -> None:
+        """Block until the run has ended (closing the window)."""
+        self._thread.join(timeout_s)
+
+    def is_running(self) -> bool:
+        """True until the run has ended."""
+        return self._thread.is_alive()
+
+    def _emit(self, name: str, *args: Any) -> None:
+        cb = self._cb[name]
+        if cb is not None:
+            self._post(lambda: cb(*args))
+
+    def _run(self) -> None:
         t0 = time.perf_counter()
         try:
-            init = None
-            if self._start is not None:
-                box = build_box_mesh(self._pattern)
-                init = init_from_readout(box, self._start)
-            result = self._drape(self._pattern, init_mesh=init, sim_seconds=self._seconds,
-                                 progress=lambda f, m: self.progress.emit(float(f), str(m)),
-                                 cancel=lambda: self._cancel)
-            mesh = readout_from_box(result.box, result.positions)
-            info = {"wall_s": float(getattr(result, "wall_seconds", 0.0)),
-                    "total_s": time.perf_counter() - t0,
-                    "sim_s": float(getattr(result, "sim_seconds", self._seconds)),
-                    "quality": getattr(result, "quality", None),
-                    "from_scratch": self.from_scratch}
-            self.finished_ok.emit(mesh, info)
+            self._emit("progress", 0.01, "preparing")
+            box = build_box_mesh(self._pattern)
+            init = None if self._start is None else init_from_readout(box, self._start)
+            if self._drape is not None:
+                res = self._drape(self._pattern, init_mesh=init, sim_seconds=self._seconds,
+                                  progress=lambda f, m: self._emit("progress", float(f), str(m)),
+                                  cancel=self._cancel.is_set)
+                positions, wall, sim = res.positions, res.wall_seconds, res.sim_seconds
+                quality = getattr(res, "quality", None)
+                box = res.box
+            else:
+                _, positions, wall, sim, quality = self._server.run(
+                    self._pattern, init, self._seconds,
+                    lambda f, m: self._emit("progress", f, m), self._cancel.is_set)
+            mesh = readout_from_box(box, positions)
+            info = {"wall_s": float(wall), "total_s": time.perf_counter() - t0,
+                    "sim_s": float(sim), "quality": quality, "from_scratch": self.from_scratch}
+            self._emit("done", DrapeOutcome(mesh, info))
         except DrapeCancelled:
-            self.cancelled.emit()
+            self._emit("cancelled")
         except (NSMError, ValueError, RuntimeError) as exc:
-            self.failed.emit(f"physics drape failed: {exc}")
+            self._emit("failed", f"physics drape failed: {exc}")
         except Exception as exc:  # noqa: BLE001 - a solver crash must not take the app down
-            self.failed.emit(f"physics drape failed ({type(exc).__name__}): {exc}")
+            self._emit("failed", f"physics drape failed ({type(exc).__name__}): {exc}")
+        finally:
+            self._emit("finished")

@@ -2,13 +2,20 @@
 
 The garment PolyData is created once; each new mesh replaces its points, faces and
 colours in place (`copy_from`), so the actor, its properties and the camera stay put.
+Rendering happens on demand only: pyvistaqt's auto-update timer (which re-rendered a few
+times a second whether or not anything changed, ~170 ms each with software GL) is off;
+a new mesh renders at once, other changes ask for one render on the next event-loop turn.
+A click (press and release without dragging) on the garment names the panel under it.
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pyvista as pv
-from PySide6.QtCore import Signal
+import vtk
+from PySide6.QtCore import QEvent, QObject, QTimer, Signal
 from PySide6.QtGui import QAction
 from PySide6.QtWidgets import QToolBar, QVBoxLayout, QWidget
 from pyvistaqt import QtInteractor
@@ -46,10 +53,13 @@ def seam_polylines(vertices: np.ndarray, seam_pairs: np.ndarray) -> pv.PolyData:
 class Viewport(QWidget):
     """Body + garment view with display toggles and camera presets.
 
-    Signal `mesh_shown()` after each new garment mesh is on screen.
+    Signals: `mesh_shown()` after each new garment mesh is on screen, `panel_clicked(name)`
+    when the user clicks a panel of the garment ('' for a click beside it).
     """
 
     mesh_shown = Signal()
+    panel_clicked = Signal(str)
+    CLICK_PX = 4  # a press and release this close together is a click, not a rotation
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -58,8 +68,15 @@ class Viewport(QWidget):
         layout.setSpacing(0)
         self.toolbar = QToolBar("3D view", self)
         layout.addWidget(self.toolbar)
-        self.plotter = QtInteractor(self)
+        self.plotter = QtInteractor(self, auto_update=False)
         layout.addWidget(self.plotter.interactor, 1)
+        self.last_show_ms = 0.0  # GUI-thread time of the last mesh: point update + render
+        self.renders = 0
+        self._render_queued = False
+        self._press: tuple[int, int] | None = None
+        self._picker = vtk.vtkCellPicker()
+        self._picker.SetTolerance(0.002)
+        self.plotter.interactor.installEventFilter(self)
         self.plotter.set_background("#eef0f3", top="#ffffff")
         self.plotter.enable_anti_aliasing("fxaa")
         body = load_body("display")
@@ -117,6 +134,7 @@ class Viewport(QWidget):
         `panel_order` is the document's panel list, so a panel keeps its colour index
         even when the mesh covers only part of the pattern.
         """
+        t0 = time.perf_counter()
         v = np.asarray(readout.mesh.vertices, dtype=np.float64)
         order = panel_order or readout.panel_names
         index = {n: i for i, n in enumerate(order)}
@@ -149,8 +167,65 @@ class Viewport(QWidget):
         if self._seams_actor is not None:
             self._seams_actor.SetVisibility(self._seams_visible and self._seams.n_points > 0)
         self._has_mesh = True
-        self.plotter.render()
+        self.render_now()
+        self.last_show_ms = (time.perf_counter() - t0) * 1e3
         self.mesh_shown.emit()
+
+    def render_now(self) -> None:
+        """Render at once (a new mesh: its pixels are what the user waits for)."""
+        self._render_queued = False
+        self.renders += 1
+        self.plotter.render()
+
+    def request_render(self) -> None:
+        """Render once on the next event-loop turn, however many changes ask for it."""
+        if not self._render_queued:
+            self._render_queued = True
+            QTimer.singleShot(0, self._deferred_render)
+
+    def _deferred_render(self) -> None:
+        if self._render_queued:
+            self.render_now()
+
+    # --- picking ---------------------------------------------------------------------
+    def eventFilter(self, obj: QObject, event: QEvent) -> bool:  # noqa: N802 - Qt's name
+        """Tell a click on the garment from a camera drag."""
+        kind = event.type()
+        if kind == QEvent.Type.MouseButtonPress:
+            p = event.position()
+            self._press = (int(p.x()), int(p.y()))
+        elif kind == QEvent.Type.MouseButtonRelease and self._press is not None:
+            p = event.position()
+            x, y = int(p.x()), int(p.y())
+            if abs(x - self._press[0]) + abs(y - self._press[1]) <= self.CLICK_PX:
+                self.panel_clicked.emit(self.pick_panel(x, y))
+            self._press = None
+        return False
+
+    def pick_panel(self, x: int, y: int) -> str:
+        """Name of the garment panel under widget pixel (x, y) ('' when none)."""
+        if self._garment_actor is None or not self._has_mesh:
+            return ""
+        ratio = self.plotter.interactor.devicePixelRatioF()
+        h = self.plotter.interactor.height()
+        self._picker.Pick(x * ratio, (h - y) * ratio, 0, self.plotter.renderer)
+        if self._picker.GetActor() is not self._garment_actor:
+            return ""
+        cell = self._picker.GetCellId()
+        if cell < 0 or cell >= self._garment.n_cells:
+            return ""
+        pid = np.asarray(self._garment.point_data["panel_id"])
+        i = int(pid[self._garment.get_cell(cell).point_ids[0]])
+        return self._names[i] if 0 <= i < len(self._names) else ""
+
+    def screen_point(self, point: np.ndarray) -> tuple[int, int]:
+        """Widget pixel of a 3D point (cm): where a click lands on it (tests, tools)."""
+        ren = self.plotter.renderer
+        ren.SetWorldPoint(*np.asarray(point, dtype=float), 1.0)
+        ren.WorldToDisplay()
+        dx, dy, _ = ren.GetDisplayPoint()
+        ratio = self.plotter.interactor.devicePixelRatioF()
+        return int(dx / ratio), int(self.plotter.interactor.height() - dy / ratio)
 
     def _shaded_rgb(self, pid: np.ndarray) -> np.ndarray:
         """Panel colours, the non-highlighted panels faded when one is highlighted."""
@@ -170,7 +245,7 @@ class Viewport(QWidget):
         self._garment.point_data["rgb"] = self._shaded_rgb(
             np.asarray(self._garment.point_data["panel_id"]))
         self._garment.Modified()
-        self.plotter.render()
+        self.request_render()
 
     def has_mesh(self) -> bool:
         """True once a garment mesh has been shown."""
@@ -180,26 +255,26 @@ class Viewport(QWidget):
     def set_body_visible(self, on: bool) -> None:
         """Show or hide the body."""
         self._body_actor.SetVisibility(bool(on))
-        self.plotter.render()
+        self.request_render()
 
     def set_seams_visible(self, on: bool) -> None:
         """Show or hide the seam lines."""
         self._seams_visible = bool(on)
         if self._seams_actor is not None:
             self._seams_actor.SetVisibility(self._seams_visible)
-        self.plotter.render()
+        self.request_render()
 
     def set_wireframe(self, on: bool) -> None:
         """Draw the garment's mesh edges over its surface."""
         self._wireframe = bool(on)
         if self._garment_actor is not None:
             self._garment_actor.prop.show_edges = self._wireframe
-        self.plotter.render()
+        self.request_render()
 
     # --- cameras -------------------------------------------------------------------------
     def _look_from(self, view: str) -> None:
         self.plotter.camera_position = camera_position(view)
-        self.plotter.render()
+        self.request_render()
 
     def view_front(self) -> None:
         """Camera in front of the body (it faces +z)."""

@@ -66,7 +66,8 @@ def test_opens_with_example_and_shows_nsm_mesh(make_window):
     w = make_window()
     assert w.current_kind == "nsm"
     assert set(w.current_mesh.panel_names) == set(w.doc.pattern.panels)
-    assert "total" in w.timing_label.text() and "ms" in w.timing_label.text()
+    assert w.timing_label.text().startswith("Live preview") and "ms" in w.timing_label.text()
+    assert "total" in w.timing_label.toolTip() and "drawing" in w.timing_label.toolTip()
     assert w.viewport.garment.n_points == len(w.current_mesh.mesh.vertices)
     assert "tee.json" in w.windowTitle()
 
@@ -232,13 +233,13 @@ def test_interpolation_slider_gives_continuous_meshes_and_apply_is_undoable(make
     w = make_window()
     original = w.doc.pattern
     mesh_a = w.current_mesh
-    with qtbot.waitSignal(w.worker.done, timeout=30_000,
-                          check_params_cb=lambda ch, *a: ch == "interp_prepare"):
-        w.set_interpolation_b(load_pattern(TEE_B), "tee_variant")
-    qtbot.wait(20)
-    assert w.interp_dock.slider.isEnabled()
+    w.set_interpolation_b(load_pattern(TEE_B), "tee_variant")
+    qtbot.waitUntil(lambda: w.interp_dock.slider.isEnabled(), timeout=30_000)
+    # The slider's ends carry both garments' names; α = 0 is the current garment.
+    assert w.interp_dock.a_end.text() == original.name
+    assert w.interp_dock.b_end.text() == "tee_variant"
     meshes = []
-    for alpha in (0.8, 0.6, 0.4, 0.2, 0.0):
+    for alpha in (0.2, 0.4, 0.6, 0.8, 1.0):
         meshes.append(wait_mesh(qtbot, w, lambda a=alpha: w.interp_dock.set_alpha(a),
                                 kind="interp"))
     steps = [mesh_distance(a, b) for a, b in zip([mesh_a] + meshes[:-1], meshes, strict=True)]
@@ -246,7 +247,7 @@ def test_interpolation_slider_gives_continuous_meshes_and_apply_is_undoable(make
     assert total > 1.0
     assert all(0 < s < 0.6 * total for s in steps)  # small steps, each one moving
     b_mesh = w.model.mesh(load_pattern(TEE_B)).readout
-    # α = 0 has B's outline (on A's curve settings, in this fake): nearer B than A.
+    # α = 1 has B's outline (on A's curve settings, in this fake): nearer B than A.
     assert mesh_distance(meshes[-1], b_mesh) < 0.5 * mesh_distance(meshes[-1], mesh_a)
     assert w.pattern_view._preview  # 2D outlines follow
     wait_mesh(qtbot, w, lambda: w.interp_dock.set_alpha(0.5), kind="interp")
@@ -257,7 +258,7 @@ def test_interpolation_slider_gives_continuous_meshes_and_apply_is_undoable(make
     expect = 0.5 * original.panels["front"].vertices + 0.5 * load_pattern(TEE_B).panels[
         "front"].vertices
     assert np.allclose(va, expect, atol=1e-4)
-    assert w.interp_dock.alpha == 1.0
+    assert w.interp_dock.alpha == 0.0
     wait_mesh(qtbot, w, w.undo_action.trigger)
     assert w.doc.pattern is original
 
@@ -309,7 +310,7 @@ def test_unencodable_panels_are_greyed_and_named(make_window, qtbot, tmp_path):
     assert w.doc.unsupported == ["pocket"]
     assert "pocket" in w.last_message and "greyed" in w.last_message
     assert "pocket" not in mesh.panel_names and "front" in mesh.panel_names
-    assert w.pattern_view._name_tags["pocket"].text().endswith("(not encodable)")
+    assert w.pattern_view._name_tags["pocket"].text().endswith("(not in the live preview)")
     # The pocket is still editable in 2D (it is part of the document).
     wait_mesh(qtbot, w, lambda: drag(w, HandleKey("pocket", 2), (2.0, 2.0)))
     assert w.doc.pattern.panels["pocket"].vertices[2] == pytest.approx([14, 16])

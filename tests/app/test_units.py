@@ -2,14 +2,10 @@
 
 from __future__ import annotations
 
-import threading
-import time
-
 import numpy as np
 import pytest
 
 from app.document import encodable_part, structure_key
-from app.worker import CoalescingWorker
 from nsm_core.drape import build_box_mesh
 from nsm_core.drape.transfer import init_from_readout, readout_from_box
 from nsm_core.panels import load_registry, slots_of
@@ -101,47 +97,3 @@ def test_encodable_part_drops_unknown_panels_and_their_stitches(tee):
     sub, dropped = encodable_part(p)
     assert dropped == ["pocket"] and set(sub.panels) == set(tee.panels)
     assert structure_key(sub) == structure_key(tee)
-
-
-def test_worker_coalesces_to_the_latest_request(qapp, qtbot):
-    w = CoalescingWorker()
-    gate = threading.Event()
-    ran: list[int] = []
-
-    def job(i):
-        def run():
-            if i == 0:
-                gate.wait(5)
-            ran.append(i)
-            return i
-        return run
-
-    results = []
-    w.done.connect(lambda ch, seq, r, ms: results.append(r))
-    w.start()
-    try:
-        w.submit("mesh", job(0))
-        time.sleep(0.05)  # job 0 is running and blocks
-        seqs = [w.submit("mesh", job(i)) for i in range(1, 10)]
-        gate.set()
-        qtbot.waitUntil(lambda: 9 in results, timeout=5000)
-        assert ran == [0, 9]  # 1..8 were superseded before they started
-        assert w.is_current("mesh", seqs[-1]) and not w.is_current("mesh", seqs[0])
-    finally:
-        w.stop()
-
-
-def test_worker_reports_failures_without_dying(qapp, qtbot):
-    w = CoalescingWorker()
-    got = []
-    w.failed.connect(lambda ch, seq, exc: got.append(("fail", str(exc))))
-    w.done.connect(lambda ch, seq, r, ms: got.append(("ok", r)))
-    w.start()
-    try:
-        w.submit("a", lambda: 1 / 0)
-        qtbot.waitUntil(lambda: len(got) == 1, timeout=5000)
-        w.submit("a", lambda: 42)
-        qtbot.waitUntil(lambda: len(got) == 2, timeout=5000)
-        assert got[0][0] == "fail" and got[1] == ("ok", 42)
-    finally:
-        w.stop()

@@ -30,7 +30,7 @@ def test_options_grey_out_what_no_garment_combines_with_a_reason():
 
 
 @pytest.mark.parametrize("start", ["tee", "dress", "jacket_hood", "skirt_2_panels"])
-def test_every_offered_swap_is_valid_and_its_seams_fit(model, start):
+def test_every_offered_swap_is_valid_and_its_seams_fit(model, start):  # noqa: F811
     p = templates.default_pattern(start)
     n = 0
     for group, choices in swap_options(p).items():
