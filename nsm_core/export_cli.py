@@ -79,8 +79,8 @@ def cmd_export(args: argparse.Namespace) -> int:
             bar.close()
     export_mesh(result.readout, out)
     physics = isinstance(result, PhysicsMeshResult)
-    info = {"out": str(out), "vertices": int(len(result.readout.mesh.vertices)),
-            "faces": int(len(result.readout.mesh.faces)),
+    info = {"out": str(out), "vertices": len(result.readout.mesh.vertices),
+            "faces": len(result.readout.mesh.faces),
             "source": "physics" if physics else "model",
             **{k: round(v, 2) for k, v in result.timings.items()}}
     if physics:

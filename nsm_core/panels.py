@@ -226,11 +226,23 @@ def _slots_of(pattern: SewingPattern, reg: Registry) -> dict[str, SlotAssignment
         missing = [s for s in reg.groups[a.group] if s not in present]
         if missing:
             bad.append(a.panel)
-            reasons.append(f"group '{a.group}' lacks {', '.join(missing)}")
+            reasons.append(f"group '{a.group}' lacks " + ", ".join(
+                _missing_slot(reg, pattern, s, candidates) for s in missing))
     if bad:
         raise UnsupportedPanelError(sorted(set(bad), key=list(pattern.panels).index),
                                     "; ".join(sorted(set(reasons))))
     return found
+
+
+def _missing_slot(reg: Registry, pattern: SewingPattern, slot: str, types: list[str]) -> str:
+    """A missing slot, and why when the file has a panel named for it that does not fit."""
+    for t in types:
+        for name, d in reg.types[t].items():
+            if d["slot"] == slot and name in pattern.panels:
+                n = len(pattern.panels[name].edges)
+                return (f"{slot} (panel '{name}' is there, but its {n} edges do not run "
+                        f"between the slot's vertex ids {d.get('starts')} as in '{t}')")
+    return slot
 
 
 def groups_of(pattern: SewingPattern, reg: Registry | None = None) -> list[str]:

@@ -59,10 +59,7 @@ def arc_geometry(p0: np.ndarray, p1: np.ndarray, radius: float, large_arc: bool,
     c = (p0 + p1) / 2 + (h if centre_on_right else -h) * right_normal
     a0 = np.arctan2(*(p0 - c)[::-1])
     a1 = np.arctan2(*(p1 - c)[::-1])
-    if right:
-        sweep = (a1 - a0) % (2 * np.pi)
-    else:
-        sweep = -((a0 - a1) % (2 * np.pi))
+    sweep = (a1 - a0) % (2 * np.pi) if right else -((a0 - a1) % (2 * np.pi))
     return c, r, float(a0), float(sweep)
 
 

@@ -258,7 +258,7 @@ def _merge(pattern: SewingPattern, a: str, b: str, seam: Stitch, name: str
     gap = max(np.linalg.norm(vb[sb] - pa.vertices[ta]), np.linalg.norm(vb[tb] - pa.vertices[sa]))
     if gap > 1.0:
         return None
-    verts = [v for v in pa.vertices]
+    verts = list(pa.vertices)
     vid_b = {sb: ta, tb: sa}
     for i in range(len(vb)):
         if i not in vid_b:
@@ -294,7 +294,7 @@ def _renumber(p: Panel, corners: list[int], ids: tuple[int, ...]) -> Panel | Non
     n = len(p.vertices)
     if max(ids) >= n:
         return None
-    new_of = {c: i for c, i in zip(corners, ids, strict=True)}
+    new_of = dict(zip(corners, ids, strict=True))
     free = iter(sorted(set(range(n)) - set(ids)))
     for v in range(n):
         if v not in new_of:
@@ -318,6 +318,27 @@ def _by_side(roles: list[PanelRole], n: int) -> list[PanelRole]:
     start = min(ang, key=lambda a: min(a[0], 360 - a[0]))
     ordered = sorted(ang, key=lambda a: (a[0] - start[0]) % 360.0)
     return [next(r for r in roles if r.panel == name) for _, name in ordered]
+
+
+_SKIRTS = {2: ("skirt_front", "skirt_back"),
+           4: ("skirt4_front", "skirt4_right", "skirt4_back", "skirt4_left"),
+           8: ("skirt8_front", "skirt8_right_2", "skirt8_right_1", "skirt8_right_0",
+               "skirt8_back", "skirt8_left_0", "skirt8_left_1", "skirt8_left_2")}
+# Parts placed by a key of their PanelRole: (role, group, key, key → slot, what is needed).
+_KEYED = (
+    ("sleeve", "sleeves", lambda r: (r.side, r.lr),
+     {("front", "left"): "sleeve_lf", ("back", "left"): "sleeve_lb",
+      ("front", "right"): "sleeve_rf", ("back", "right"): "sleeve_rb"},
+     "a front and a back panel per arm"),
+    ("hood", "hood", lambda r: r.lr, {"left": "hood_left", "right": "hood_right"},
+     "a left and a right panel"),
+    ("pants", "pants", lambda r: (r.side, r.lr),
+     {("front", "left"): "pants_front_left", ("back", "left"): "pants_back_left",
+      ("front", "right"): "pants_front_right", ("back", "right"): "pants_back_right"},
+     "a front and a back panel per leg"),
+    ("waistband", "waistband", lambda r: r.side, {"front": "wb_front", "back": "wb_back"},
+     "a front and a back panel"),
+)
 
 
 def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatch:
@@ -346,7 +367,7 @@ def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatc
     plan: list[tuple[str, list[str]]] = []  # (slot role key, original panels)
     groups: list[str] = []
     torso = by_role.get("torso", [])
-    lower = [r for r in by_role.get("skirt", []) + by_role.get("pants", [])]
+    lower = by_role.get("skirt", []) + by_role.get("pants", [])
     if torso:
         fronts = [r for r in torso if r.side == "front"]
         backs = [r for r in torso if r.side == "back"]
@@ -372,68 +393,36 @@ def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatc
             g = "bodice" if lower else "shirt"
             groups.append(g)
             plan += [(f"{g}_front", _halves(fronts)), (f"{g}_back", _halves(backs))]
-    sleeves = by_role.get("sleeve", [])
-    if sleeves:
-        keyed = {(r.side, r.lr): r.panel for r in sleeves}
-        want = {("front", "left"): "sleeve_lf", ("back", "left"): "sleeve_lb",
-                ("front", "right"): "sleeve_rf", ("back", "right"): "sleeve_rb"}
-        if len(sleeves) == 4 and set(keyed) == set(want):
-            groups.append("sleeves")
-            plan += [(slot, [keyed[k]]) for k, slot in want.items()]
-        else:
-            refuse("sleeve", [r.panel for r in sleeves],
-                   f"{len(sleeves)} sleeve panels; the sleeve slots need a front and a back "
-                   "panel per arm")
-    hoods = by_role.get("hood", [])
-    if hoods:
-        keyed = {r.lr: r.panel for r in hoods}
-        if len(hoods) == 2 and set(keyed) == {"left", "right"}:
-            groups.append("hood")
-            plan += [("hood_left", [keyed["left"]]), ("hood_right", [keyed["right"]])]
-        else:
-            refuse("hood", [r.panel for r in hoods], f"{len(hoods)} hood panels; the hood slots "
-                   "need a left and a right one")
     skirts = by_role.get("skirt", [])
-    pants = by_role.get("pants", [])
-    if skirts and pants:
-        refuse("skirt", [r.panel for r in skirts + pants], "skirt and pants panels together")
+    if skirts and by_role.get("pants"):
+        refuse("skirt", [r.panel for r in skirts + by_role["pants"]],
+               "skirt and pants panels together")
     elif skirts:
         n = len(skirts)
-        names = {2: ["skirt_front", "skirt_back"],
-                 4: ["skirt4_front", "skirt4_right", "skirt4_back", "skirt4_left"],
-                 8: ["skirt8_front", "skirt8_right_2", "skirt8_right_1", "skirt8_right_0",
-                     "skirt8_back", "skirt8_left_0", "skirt8_left_1", "skirt8_left_2"]}
-        if n in names:
-            groups.append({2: "skirt_2", 4: "skirt_4", 8: "skirt_8"}[n])
-            plan += [(s, [r.panel]) for s, r in zip(names[n], _by_side(skirts, n), strict=True)]
+        if n in _SKIRTS:
+            groups.append(f"skirt_{n}")
+            plan += [(s, [r.panel]) for s, r in zip(_SKIRTS[n], _by_side(skirts, n), strict=True)]
         else:
             refuse("skirt", [r.panel for r in skirts], f"{n} skirt panels; the skirt slots have "
                    "2, 4 or 8 (multi-level skirts have none)")
-    elif pants:
-        keyed = {(r.side, r.lr): r.panel for r in pants}
-        want = {("front", "left"): "pants_front_left", ("back", "left"): "pants_back_left",
-                ("front", "right"): "pants_front_right", ("back", "right"): "pants_back_right"}
-        if len(pants) == 4 and set(keyed) == set(want):
-            groups.append("pants")
+    for role, group, key, want, need in _KEYED:
+        got = by_role.get(role, [])
+        if not got or (role == "pants" and skirts):
+            continue
+        keyed = {key(r): r.panel for r in got}
+        if len(got) == len(want) and set(keyed) == set(want):
+            groups.append(group)
             plan += [(slot, [keyed[k]]) for k, slot in want.items()]
         else:
-            refuse("pants", [r.panel for r in pants], f"{len(pants)} pant panels; the pants "
-                   "slots need a front and a back panel per leg")
-    bands = by_role.get("waistband", [])
-    if bands:
-        keyed = {r.side: r.panel for r in bands}
-        if len(bands) == 2 and set(keyed) == {"front", "back"}:
-            groups.append("waistband")
-            plan += [("wb_front", [keyed["front"]]), ("wb_back", [keyed["back"]])]
-        else:
-            refuse("waistband", [r.panel for r in bands], f"{len(bands)} waistband panels; "
-                   "the waistband slots need a front and a back one")
+            refuse(role, [r.panel for r in got], f"{len(got)} {role} panels; the {group} slots "
+                   f"need {need}")
     if out.parts:
         return out
     rtype = next((t for t in reg.types if set(reg.type_groups(t)) == set(groups)), None)
     if rtype is None:
-        refuse("", list(pattern.panels), "no garment type combines " + ", ".join(groups))
-        out.parts[-1] = "no garment type combines the groups " + ", ".join(groups)
+        msg = "no garment type combines the groups " + ", ".join(groups)
+        out.parts.append(msg)
+        out.reasons = dict.fromkeys(pattern.panels, msg)
         return out
     slot_name = {d["slot"]: name for name, d in reg.types[rtype].items()}
     panels: dict[str, Panel] = {}
@@ -500,7 +489,9 @@ def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatc
                        stitches=stitches, properties=dict(pattern.properties),
                        garment_type=rtype)
     if match_type(sp, reg) != rtype:
-        refuse("", list(pattern.panels), f"the merged panels do not fit {rtype}'s slot edges")
+        msg = f"the slot panels made from it do not fit {rtype}'s slot edges"
+        out.parts.append(msg)
+        out.reasons = dict.fromkeys(pattern.panels, msg)
         out.slots = {}
         return out
     out.slot_pattern, out.registry_type = sp, rtype

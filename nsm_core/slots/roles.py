@@ -101,10 +101,8 @@ def panel_roles(pattern: SewingPattern, registry_roles: bool = True) -> dict[str
         c = v.mean(axis=0)
         n = np.abs(panel_normal(p))
         width = float(np.ptp(v[:, 0]))
-        if n[0] > n[2] and n[0] > n[1]:
-            side = "side"
-        else:
-            side = "front" if c[2] >= cz else "back"
+        facing_x = n[0] > n[2] and n[0] > n[1]  # a skirt's side panel, a hood half
+        side = "side" if facing_x else ("front" if c[2] >= cz else "back")
         off = c[0] - cx
         lr = "centre" if abs(off) < max(1.0, 0.1 * width) else ("left" if off > 0 else "right")
         out[name] = PanelRole(name, roles.get(name, ""), side, lr, float(v[:, 1].max()),
