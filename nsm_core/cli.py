@@ -6,16 +6,6 @@ import argparse
 import sys
 
 
-def parse_types(spec: str, command: str) -> list[str]:
-    """Template types for a `--types`/`--type` option; exits with the command's name on a bad one."""
-    from .templates import TemplateError, resolve_types
-
-    try:
-        return resolve_types(spec)
-    except TemplateError as exc:
-        raise SystemExit(f"{command}: {exc}") from None
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The full `nsm` argument parser."""
     parser = argparse.ArgumentParser(prog="nsm", description="NSM Studio command line")

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 
 class NSMError(Exception):
     """Base of every error nsm_core raises on purpose."""
@@ -69,4 +72,29 @@ class ModelFileError(NSMError):
     def __init__(self, path: object, problem: str):
         super().__init__(f"{path}: {problem}")
         self.path = path
+        self.problem = problem
+
+
+class EncodingError(NSMError):
+    """A pattern or embedding the encoder cannot handle (unfitted group, wrong length)."""
+
+
+class DatasetError(NSMError):
+    """A dataset folder or shard is missing, corrupt or inconsistent."""
+
+
+class DrapeError(NSMError):
+    """The drape could not be set up or run (bad initial mesh, solver failure)."""
+
+
+class DrapeCancelled(NSMError):  # noqa: N818 (a cancellation, not an error)
+    """The caller's cancel() returned True; no result."""
+
+
+class InputFileError(NSMError):
+    """An image or mesh to reconstruct from cannot be read or has nothing in it."""
+
+    def __init__(self, path: str | os.PathLike, problem: str):
+        super().__init__(f"{path}: {problem}")
+        self.path = Path(path)
         self.problem = problem

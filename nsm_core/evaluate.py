@@ -36,6 +36,7 @@ import numpy as np
 import trimesh
 
 from . import metrics
+from .data.dataset import select_records
 from .readout import ReadoutMesh, readout
 from .templates import BASE_TYPES, TEMPLATE_TYPES, UNSEEN_TYPES
 
@@ -248,20 +249,6 @@ def build_report(scores: list[GarmentScore], sources: Sequence[str]) -> dict:
     return {"rows": rows, "unseen_by_category": unseen, "readout": overall,
             "failures": [{"id": s.id, "type": s.type, "error": s.error}
                          for s in scores if s.error is not None]}
-
-
-def select_records(dataset, split: str = "test", types: Sequence[str] | None = None,
-                   limit: int | None = None) -> list:
-    """The split's accepted records of the given types, at most `limit` per type."""
-    recs = dataset.records(split, list(types) if types else None)
-    if limit is None:
-        return recs
-    kept, seen = [], {}
-    for r in recs:
-        if seen.get(r.type, 0) < limit:
-            kept.append(r)
-            seen[r.type] = seen.get(r.type, 0) + 1
-    return kept
 
 
 def evaluate(model, dataset, split: str = "test", types: Sequence[str] | None = None,

@@ -24,21 +24,12 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from .errors import ModelFileError, NSMError
+from .errors import InputFileError, ModelFileError
 from .pipeline import MODEL_DIR, GarmentModel, MeshResult
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".webp")
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".stl", ".off")
 SHOULDER_TOP = 146.0  # cm: the top of our tees and jackets (shoulder seam on the body)
-
-
-class InputFileError(NSMError):
-    """An image or mesh to reconstruct from cannot be read or has nothing in it."""
-
-    def __init__(self, path: str | os.PathLike, problem: str):
-        super().__init__(f"{path}: {problem}")
-        self.path = Path(path)
-        self.problem = problem
 
 
 @dataclass

@@ -1,8 +1,8 @@
 """Build the T-pose body assets from the Anny body model: `python -m nsm_core.body.build`.
 
-Needs the optional `anny` package and VTK (decimation, the distance grid); the preview
-render comes from `tools/render.py` (pyvista). The app and the tests only read what this
-writes to `assets/body/`.
+Needs the optional `anny` package and VTK (decimation, the distance grid). The preview
+picture is a separate step, `python -m tools.render body` (pyvista, which nsm_core never
+imports). The app and the tests only read what this writes to `assets/body/`.
 """
 
 from __future__ import annotations
@@ -258,7 +258,6 @@ def build_body(
     out_dir: Path = BODY_DIR,
     params: BodyParams = BodyParams(),
     cache_dir: Path = DEFAULT_CACHE,
-    preview: Path | None = REPO_ROOT / "docs" / "body.png",
 ) -> dict:
     """Pose, convert, decimate and measure the body; write the assets to `out_dir`.
 
@@ -310,12 +309,8 @@ def build_body(
         anny_version=anny_version, topology=TOPOLOGY, **asdict(params)
     )
     _atomic_write(out_dir / "LICENSE", license_text.encode())
-    if preview is not None:
-        # The render uses pyvista, which nsm_core never imports: it lives in tools/.
-        from tools.render import render_body
-
-        render_body(display, collision, preview)
-    print(f"body assets written to {out_dir} in {time.perf_counter() - t0:.1f} s")
+    print(f"body assets written to {out_dir} in {time.perf_counter() - t0:.1f} s; "
+          "`python -m tools.render body` redraws docs/body.png")
     return info
 
 
@@ -328,10 +323,6 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument(
         "--out", type=Path, default=BODY_DIR, help="asset folder (default: %(default)s)"
     )
-    ap.add_argument(
-        "--preview", type=Path, default=REPO_ROOT / "docs" / "body.png", help="PNG render to write"
-    )
-    ap.add_argument("--no-preview", action="store_true", help="skip the PNG render")
     ap.add_argument(
         "--cache-dir",
         type=Path,
@@ -359,7 +350,7 @@ def main(argv: list[str] | None = None) -> None:
     if cache.is_relative_to(REPO_ROOT):
         ap.error(f"--cache-dir {cache} is inside the repository")
     os.environ["ANNY_CACHE_DIR"] = str(cache)
-    info = build_body(args.out, params, cache, None if args.no_preview else args.preview)
+    info = build_body(args.out, params, cache)
     print(
         json.dumps(
             {

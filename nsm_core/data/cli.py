@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ..cli import parse_types
+from ..cliopts import parse_types
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -24,6 +25,21 @@ class Garment:
     pattern: SewingPattern
     positions: np.ndarray
     box: object  # nsm_core.drape.BoxMesh
+
+
+def select_records(dataset: GarmentDataset, split: str = "test",
+                   types: Sequence[str] | None = None, limit: int | None = None
+                   ) -> list[GarmentRecord]:
+    """The split's accepted records of the given types, at most `limit` per type."""
+    recs = dataset.records(split, list(types) if types else None)
+    if limit is None:
+        return recs
+    kept, seen = [], {}
+    for r in recs:
+        if seen.get(r.type, 0) < limit:
+            kept.append(r)
+            seen[r.type] = seen.get(r.type, 0) + 1
+    return kept
 
 
 class GarmentDataset:

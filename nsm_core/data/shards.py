@@ -16,16 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import NSMError
+from ..errors import DatasetError
 from ..fileio import atomic_open
 
 SHARD_SIZE = 10
 POS_SCALE = 20.0  # int16 steps per cm: 0.05 cm resolution, ±1638 cm range
 SHARD_GLOB = "shard_*.npz"
-
-
-class DatasetError(NSMError):
-    """A dataset folder or shard is missing, corrupt or inconsistent."""
 
 
 @dataclass

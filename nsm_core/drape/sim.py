@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import NSMError
+from ..errors import DrapeCancelled, DrapeError
 from ..fileio import atomic_write_bytes
 from ..pattern.model import SewingPattern
 from .boxmesh import DEFAULT_EDGE_LENGTH, BoxMesh, build_box_mesh
@@ -33,14 +33,6 @@ ProgressCallback = Callable[[float, str], None]
 """progress(fraction in [0, 1] of the simulated time, message)."""
 CancelCallback = Callable[[], bool]
 """cancel() → True to stop the simulation (raises DrapeCancelled)."""
-
-
-class DrapeError(NSMError):
-    """The drape could not be set up or run (bad initial mesh, solver failure)."""
-
-
-class DrapeCancelled(NSMError):
-    """The caller's cancel() returned True; no result."""
 
 
 @dataclass

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ModelFileError, NSMError
+from ..errors import EncodingError, ModelFileError
 from ..fileio import atomic_write_bytes
 from ..panels import Registry, load_registry
 from ..pattern.model import SewingPattern
@@ -36,10 +36,6 @@ PRESENCE_THRESHOLD = 0.5
 # cm: a component whose coefficient varies less than this moves the outline by less than
 # MIN_COMPONENT_STD/√(points) cm per point on the training set; it is left out.
 MIN_COMPONENT_STD = 1e-2
-
-
-class EncodingError(NSMError):
-    """A pattern or embedding the encoder cannot handle (unfitted group, wrong length)."""
 
 
 @dataclass

@@ -178,7 +178,7 @@ def pattern_from_slot_edges(slot_edges: dict[str, np.ndarray], template: SewingP
     Slot edges are in the canonical layout; mirrored (clockwise) template panels get them
     mirrored back. Raises EncodingError when a template panel's slot is not decoded.
     """
-    from .pca import EncodingError
+    from ..errors import EncodingError
 
     reg = reg or load_registry()
     out = template.copy()

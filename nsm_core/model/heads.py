@@ -262,8 +262,7 @@ def fit(model: nn.Module, *, run: Path, fmt: str, net_config: dict, train_config
                             f"test L1 {r['test_l1']:.4f} BCE {r['test_bce']:.4f} "
                             f"presence {r['test_presence_acc']:.3f}"),
         n_train=n_train, terms=LOG_TERMS)
-    history = run_epochs(opt, spec, run, start, epochs, history, progress, log)
-    return history
+    return run_epochs(opt, spec, run, start, epochs, history, progress, log)
 
 
 def gamma_targets(dataset, records, encoder) -> np.ndarray:
@@ -281,8 +280,8 @@ def batched(n: int, batch: int, order: list[int] | None = None) -> Iterator[list
 
 def nsm_encoder(model_dir: str | os.PathLike | None = None):
     """(PCAEncoder, SHA-1 of its file) of an NSM model folder (default assets/model)."""
+    from ..assets import MODEL_DIR
     from ..encoding import PCAEncoder
-    from ..pipeline import MODEL_DIR
 
     path = Path(model_dir or MODEL_DIR) / "encoder.npz"
     return PCAEncoder.load(path), file_sha1(path)
@@ -327,7 +326,7 @@ def train_net(cfg: NetTrainConfig, kind: NetKind, make_set: Callable, progress: 
     `missing` and len), a fresh `kind` network, then `fit`. Returns
     {"run", "epochs", "history", "n_train", "n_test", "missing"}."""
     from ..data import GarmentDataset
-    from ..evaluate import select_records
+    from ..data.dataset import select_records
     from ..templates import resolve_types
 
     if cfg.threads:

@@ -184,7 +184,7 @@ def plot_history(history: list[dict], path: Path) -> None:
     fig.axes[0].legend()  # (no tight_layout: it costs more than the rest of an epoch)
     tmp = path.with_name(f".{path.name}.tmp.png")
     fig.savefig(tmp)
-    os.replace(tmp, path)
+    tmp.replace(path)
 
 
 def _load_checkpoint(path: Path, cfg: TrainConfig) -> dict:

@@ -8,12 +8,15 @@ validate the candidate before committing it.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from nsm_core.panels import Registry, SlotAssignment
 from nsm_core.pattern.geometry import abs_to_rel, control_points, rotation_matrix
 from nsm_core.pattern.model import SewingPattern
+
+if TYPE_CHECKING:  # the slot registry sits above the pattern layer: types only
+    from nsm_core.panels import Registry, SlotAssignment
 
 MIRROR_TOLERANCE_CM = 3.0  # a mirrored vertex must land this close to its partner vertex
 
