@@ -13,7 +13,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     e = sub.add_parser("export", help="NSM mesh of a pattern as OBJ (UVs, a group per panel), "
                                       "GLB (a material per panel, stitch pairs in extras) or SVG")
     e.add_argument("pattern")
-    e.add_argument("--out", required=True, help="FILE.obj, FILE.glb or FILE.svg")
+    e.add_argument("--out", required=True, help="FILE.obj, FILE.glb, FILE.svg or FILE.dxf "
+                                                "(DXF-AAMA pattern pieces, mm)")
     e.add_argument("--model", type=Path, help="model folder (default: assets/model)")
     e.add_argument("--masks", choices=("pattern", "pca"), default="pattern",
                    help="mask source: the pattern's outline (default) or PCA⁻¹(γ)")
@@ -31,15 +32,15 @@ def cmd_export(args: argparse.Namespace) -> int:
     it; exit 1 on a typed error, 130 when a drape is interrupted (nothing written)."""
     from .drape.sim import DrapeCancelled
     from .errors import NSMError
-    from .export import export_mesh, export_svg
+    from .export import export_dxf, export_mesh, export_svg
     from .pattern.io import load_notes, load_pattern
     from .physics_path import PhysicsMeshResult, garment_mesh
     from .pipeline import MODEL_DIR, GarmentModel
 
     out = Path(args.out)
     suffix = out.suffix.lower()
-    if suffix not in (".obj", ".glb", ".svg"):
-        print(f"nsm export: --out must end in .obj, .glb or .svg, not '{suffix}'",
+    if suffix not in (".obj", ".glb", ".svg", ".dxf"):
+        print(f"nsm export: --out must end in .obj, .glb, .svg or .dxf, not '{suffix}'",
               file=sys.stderr)
         return 2
     bar = None
@@ -58,8 +59,8 @@ def cmd_export(args: argparse.Namespace) -> int:
         pattern = load_pattern(args.pattern)
         for note in load_notes(pattern):
             print(f"nsm export: note: {note}", file=sys.stderr)
-        if suffix == ".svg":
-            export_svg(pattern, out)
+        if suffix in (".svg", ".dxf"):
+            (export_svg if suffix == ".svg" else export_dxf)(pattern, out)
             print(f"wrote {out}")
             return 0
         model = GarmentModel.from_run(args.model or MODEL_DIR)

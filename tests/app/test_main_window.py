@@ -18,7 +18,7 @@ from scipy.spatial import cKDTree
 
 from app.files import example_files
 from nsm_core.errors import ModelFileError
-from nsm_core.export import read_glb_extras
+from nsm_core.export import read_dxf_pieces, read_glb_extras, weld
 from nsm_core.pattern import load_pattern, save_pattern
 from nsm_core.pattern.edit import HandleKey
 from nsm_core.pattern.model import Edge, Panel
@@ -265,14 +265,15 @@ def test_interpolation_slider_gives_continuous_meshes_and_apply_is_undoable(make
 
 def test_every_export_reloads(make_window, tmp_path):
     w = make_window()
-    for suffix in ("obj", "glb", "svg", "png"):
+    for suffix in ("obj", "glb", "svg", "dxf", "png"):
         assert w.export_to(tmp_path / f"g.{suffix}"), w.last_message
     obj = trimesh.load(tmp_path / "g.obj", process=False, group_material=True)
     assert set(obj.geometry) >= set(w.doc.pattern.panels)
     glb = trimesh.load(tmp_path / "g.glb", process=False)
     assert set(glb.geometry) >= set(w.doc.pattern.panels)
     n = sum(len(g.faces) for g in glb.geometry.values())
-    assert n == len(w.current_mesh.mesh.faces)
+    assert n == len(weld(w.current_mesh).faces)  # welded: no seam strips
+    assert set(read_dxf_pieces(tmp_path / "g.dxf")) == set(w.doc.pattern.panels)
     assert len(read_glb_extras(tmp_path / "g.glb")["stitch_pairs"]) == len(
         w.current_mesh.seam_pairs)
     assert ET.parse(tmp_path / "g.svg").getroot().tag.endswith("svg")

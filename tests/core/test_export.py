@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import json
+import os
+import shutil
+import subprocess
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,14 +16,19 @@ import trimesh
 from nsm_core.colors import panel_rgb
 from nsm_core.export import (
     SEAM_GROUP,
+    export_dxf,
     export_glb,
     export_mesh,
     export_obj,
     export_svg,
     face_panels,
+    non_manifold_edges,
+    read_dxf_pieces,
     read_glb_extras,
     uv_atlas,
+    weld,
 )
+from nsm_core.pattern.geometry import edge_length
 from nsm_core.readout import ReadoutMesh
 
 from .patterns import two_squares
@@ -52,44 +62,99 @@ def test_uv_atlas_separates_panels_in_unit_square():
     assert np.ptp(uv[4:, 1]) * scale == pytest.approx(10.0)
 
 
-def test_obj_round_trip_groups_and_uvs(tmp_path):
+def test_weld_closes_the_seam_strip_and_keeps_panel_faces():
+    r = two_panel_readout()
+    w = weld(r)
+    assert len(w.vertices) == 6  # 8 vertices, two stitched pairs merged
+    assert len(w.faces) == 4 and set(w.face_panel.tolist()) == {0, 1}  # the strip is gone
+    assert non_manifold_edges(w.faces) == 0
+    assert np.allclose(w.vertices[w.vertex_of[1]], [10, 0, 0])  # the mean of the pair
+    assert w.vertex_of[1] == w.vertex_of[5] and w.vertex_of[2] == w.vertex_of[6]
+
+
+def test_obj_round_trip_groups_uvs_and_units(tmp_path):
     r = two_panel_readout()
     path = tmp_path / "g.obj"
     export_obj(r, path)
     text = path.read_text()
-    assert "g a" in text and "g b" in text and f"g {SEAM_GROUP}" in text
+    assert text.splitlines()[0].startswith("# NSM Studio garment, units: cm")
+    assert "g a" in text and "g b" in text and f"g {SEAM_GROUP}" not in text
     assert (tmp_path / "g.mtl").is_file()
     loaded = trimesh.load(path, process=False, force="mesh")
-    assert len(loaded.faces) == len(r.mesh.faces)
-    # The OBJ loader duplicates vertices per group; the set of positions is the same.
-    got = np.unique(loaded.vertices.round(6), axis=0)
-    assert np.allclose(got, np.unique(r.mesh.vertices.round(6), axis=0))
+    assert len(loaded.faces) == 4
+    assert np.unique(loaded.vertices.round(6), axis=0).shape == (6, 3)  # welded
     scene = trimesh.load(path, process=False, group_material=True)
     assert set(scene.geometry) >= {"a", "b"}
     uv = scene.geometry["a"].visual.uv
     assert uv is not None and uv.min() >= 0 and uv.max() <= 1
 
 
-def test_glb_round_trip_materials_and_stitch_extras(tmp_path):
+def test_glb_in_metres_one_garment_node_a_child_per_panel(tmp_path):
     r = two_panel_readout()
     path = tmp_path / "g.glb"
     export_glb(r, path)
     scene = trimesh.load(path, process=False)
-    assert {"a", "b", SEAM_GROUP} <= set(scene.geometry)
-    assert len(scene.geometry["a"].vertices) == 4
-    assert sum(len(g.faces) for g in scene.geometry.values()) == len(r.mesh.faces)
+    assert set(scene.geometry) == {"a", "b"}
+    parents = {n: scene.graph.transforms.parents.get(n) for n in ("a", "b", "garment")}
+    assert parents["a"] == parents["b"] == "garment"
+    assert np.allclose(scene.bounds, np.array([[0, 0, -1], [10, 10, 1]]) * 0.01, atol=1e-6)
     col = scene.geometry["b"].visual.material.baseColorFactor[:3] / 255.0
     assert np.allclose(col, panel_rgb(1), atol=1 / 255)
+    assert sum(len(g.faces) for g in scene.geometry.values()) == 4
     extras = read_glb_extras(path)
-    assert extras["units"] == "cm"
-    assert extras["panels"] == ["a", "b"]
-    pairs = extras["stitch_pairs"]
-    assert pairs == [["a", 1, "b", 1], ["a", 2, "b", 2]]
-    # Stitched vertices coincide in x/y (the squares are stacked in z).
-    a, b = scene.geometry["a"].vertices, scene.geometry["b"].vertices
-    for _pa, ia, _pb, ib in pairs:
-        assert np.allclose(a[ia][:2], b[ib][:2])
-    assert scene.metadata.get("stitch_pairs") == pairs
+    assert extras["units"] == "m" and extras["panels"] == ["a", "b"]
+    w = weld(r)
+    assert extras["stitch_pairs"] == [["a", int(w.vertex_of[1]), "b", int(w.vertex_of[1])],
+                                      ["a", int(w.vertex_of[2]), "b", int(w.vertex_of[2])]]
+
+
+def _validator_env() -> dict | None:
+    """NODE_PATH where npm's gltf-validator is installed (None: not available)."""
+    if shutil.which("node") is None or shutil.which("npm") is None:
+        return None
+    root = subprocess.run(["npm", "root", "-g"], capture_output=True, text=True).stdout.strip()
+    if not (Path(root) / "gltf-validator").is_dir():
+        return None
+    return {**os.environ, "NODE_PATH": root}
+
+
+VALIDATE_JS = """
+const v = require('gltf-validator');
+const data = new Uint8Array(require('fs').readFileSync(process.argv[1]));
+v.validateBytes(data).then(r => console.log(JSON.stringify(r.issues)));
+"""
+
+
+@pytest.mark.skipif(_validator_env() is None, reason="node / npm gltf-validator not installed")
+def test_glb_is_clean_under_the_khronos_validator(tmp_path):
+    path = tmp_path / "g.glb"
+    export_glb(two_panel_readout(), path)
+    out = subprocess.run(["node", "-e", VALIDATE_JS, str(path)], capture_output=True,
+                         text=True, env=_validator_env(), timeout=60)
+    issues = json.loads(out.stdout)
+    assert (issues["numErrors"], issues["numWarnings"], issues["numInfos"]) == (0, 0, 0), \
+        issues["messages"]
+
+
+def test_dxf_aama_round_trip(tmp_path):
+    from nsm_core import templates
+
+    p = templates.default_pattern("tee")
+    path = tmp_path / "tee.dxf"
+    export_dxf(p, path)
+    pieces = read_dxf_pieces(path)
+    assert set(pieces) == set(p.panels)
+    sewn = {}
+    for s in p.stitches:
+        for ref in s.sides():
+            sewn[ref.panel] = sewn.get(ref.panel, 0) + 1
+    for name, piece in pieces.items():
+        ring = piece["boundary"]
+        perimeter = np.linalg.norm(ring - np.roll(ring, -1, axis=0), axis=1).sum()
+        exact = sum(edge_length(p.panels[name], e) for e in p.panels[name].edges) * 10.0
+        assert abs(perimeter - exact) < 0.1, name  # mm
+        assert piece["notches"] == sewn.get(name, 0) and piece["grain"]
+        assert f"Piece Name: {name}" in piece["texts"]
 
 
 def test_export_mesh_dispatches_and_refuses_unknown(tmp_path):
@@ -123,3 +188,53 @@ def test_atomic_write_keeps_old_file_on_failure(tmp_path, monkeypatch):
         export_glb(r, path)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["g.glb"]
+
+
+@pytest.fixture(scope="module")
+def shipped_meshes():
+    """The shipped model's mesh of every base type's default pattern."""
+    from nsm_core import templates
+    from nsm_core.pipeline import MODEL_DIR, GarmentModel
+
+    if not (MODEL_DIR / "model.pt").exists():
+        pytest.skip("no shipped model")
+    model = GarmentModel.from_assets(threads=1)
+    return {t: model.mesh(templates.default_pattern(t)).readout for t in templates.BASE_TYPES}
+
+
+def test_every_base_type_welds_to_a_manifold_without_zero_area_faces(shipped_meshes):
+    for name, readout in shipped_meshes.items():
+        w = weld(readout)
+        tri = w.vertices[w.faces]
+        area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
+                                    axis=1)
+        assert non_manifold_edges(w.faces) == 0, name
+        assert (area > 1e-8).all(), name
+        assert (w.face_panel >= 0).all(), name  # every face belongs to a panel
+        assert len(w.vertices) < len(readout.mesh.vertices)  # the seams were welded
+
+
+@pytest.mark.skipif(_validator_env() is None, reason="node / npm gltf-validator not installed")
+def test_real_garments_are_clean_under_the_validator_and_true_size(shipped_meshes, tmp_path):
+    for name in ("tee", "wb_dress_sleeveless", "jacket_hood"):
+        path = tmp_path / f"{name}.glb"
+        export_glb(shipped_meshes[name], path)
+        out = subprocess.run(["node", "-e", VALIDATE_JS, str(path)], capture_output=True,
+                             text=True, env=_validator_env(), timeout=60)
+        issues = json.loads(out.stdout)
+        assert (issues["numErrors"], issues["numWarnings"], issues["numInfos"]) == (0, 0, 0)
+        scene = trimesh.load(path)
+        cm = np.ptp(shipped_meshes[name].mesh.vertices, axis=0)
+        assert np.allclose(np.ptp(scene.bounds, axis=0), cm / 100.0, rtol=1e-3)  # metres
+
+
+def test_nsm_export_writes_dxf_without_the_model(tmp_path, capsys):
+    from nsm_core import templates
+    from nsm_core.cli import main
+    from nsm_core.pattern import save_pattern
+
+    src = tmp_path / "dress.json"
+    save_pattern(templates.default_pattern("dress"), src)
+    out = tmp_path / "dress.dxf"
+    assert main(["export", str(src), "--out", str(out)]) == 0
+    assert set(read_dxf_pieces(out)) == set(templates.default_pattern("dress").panels)
