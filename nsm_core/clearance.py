@@ -64,7 +64,7 @@ class GridField:
         self.origin = np.asarray(grid.origin, dtype=np.float64)
         self.spacing = float(grid.spacing)
         values = np.ascontiguousarray(grid.values, dtype=np.float32)
-        nx, ny, nz = values.shape
+        _, ny, nz = values.shape
         self._shape = np.asarray(values.shape)
         self._flat = values.ravel()
         self._strides = np.array([ny * nz, nz, 1])

@@ -129,24 +129,59 @@ def inside_share(mesh: trimesh.Trimesh | np.ndarray, sdf=None) -> float:
     return float(np.mean(clearance_of(v, sdf) < 0))
 
 
+def _flatten_hits(hits) -> tuple[np.ndarray, np.ndarray]:
+    """(query index, hit index) arrays from a cKDTree.query_ball_point list of lists."""
+    counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
+    qi = np.repeat(np.arange(len(hits)), counts)
+    hi = np.fromiter((j for h in hits for j in h), dtype=np.int64, count=int(counts.sum()))
+    return qi, hi
+
+
 def self_crossing_edges(mesh: trimesh.Trimesh, eps: float = 1e-6) -> int:
-    """Edges of the welded mesh that pass through one of its triangles (not one they share
-    a vertex with): the surface crosses itself there."""
+    """How many edges of the welded mesh pass through one of its triangles (not one they
+    share a vertex with): the surface crosses itself there."""
+    return len(crossing_edges(mesh, eps)[1])
+
+
+def crossing_edges(mesh: trimesh.Trimesh, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """(welded vertices (W, 3) cm, the welded edges (C, 2) that pass through a triangle)."""
     v, f, e = welded_edges(mesh)
     if len(f) == 0 or len(e) == 0:
-        return 0
+        return v, np.zeros((0, 2), np.int64)
     tri = v[f]
     centre = tri.mean(axis=1)
-    radius = np.linalg.norm(tri - centre[:, None], axis=2).max()
+    radius = np.linalg.norm(tri - centre[:, None], axis=2).max(axis=1)
     p0, p1 = v[e[:, 0]], v[e[:, 1]]
     mid = 0.5 * (p0 + p1)
-    half = 0.5 * np.linalg.norm(p1 - p0, axis=1).max()
-    hits = cKDTree(centre).query_ball_point(mid, half + radius + eps)
-    counts = np.fromiter((len(h) for h in hits), dtype=np.int64, count=len(hits))
-    ei = np.repeat(np.arange(len(e)), counts)
+    half = 0.5 * np.linalg.norm(p1 - p0, axis=1)
+    # Candidate (edge, face) pairs: centres within half the edge + the face's radius. One
+    # radius for all would be as large as the longest spike, so the typical edges and faces
+    # are paired in one C-level search and the few long edges / large faces apart.
+    r_face, r_edge = np.percentile(radius, 95), np.percentile(half, 95)
+    small_f, big_f = np.nonzero(radius <= r_face)[0], np.nonzero(radius > r_face)[0]
+    small_e, big_e = np.nonzero(half <= r_edge)[0], np.nonzero(half > r_edge)[0]
+    near = cKDTree(mid[small_e]).sparse_distance_matrix(
+        cKDTree(centre[small_f]), r_edge + r_face + eps, output_type="ndarray")
+    ei, fi = [small_e[near["i"]]], [small_f[near["j"]]]
+    if len(big_e):
+        q, h = _flatten_hits(cKDTree(centre[small_f]).query_ball_point(
+            mid[big_e], half[big_e] + r_face + eps))
+        ei.append(big_e[q])
+        fi.append(small_f[h])
+    if len(big_f):
+        q, h = _flatten_hits(cKDTree(mid[small_e]).query_ball_point(
+            centre[big_f], radius[big_f] + r_edge + eps))
+        ei.append(small_e[h])
+        fi.append(big_f[q])
+        ei.append(np.repeat(big_e, len(big_f)))
+        fi.append(np.tile(big_f, len(big_e)))
+    ei, fi = np.concatenate(ei), np.concatenate(fi)
     if len(ei) == 0:
-        return 0
-    fi = np.fromiter((j for h in hits for j in h), dtype=np.int64, count=int(counts.sum()))
+        return v, np.zeros((0, 2), np.int64)
+    # (the four sets are disjoint) — keep pairs whose bounding balls really meet
+    gap = mid[ei] - centre[fi]
+    meet = np.einsum("ij,ij->i", gap, gap) <= (half[ei] + radius[fi] + eps) ** 2
+    ei, fi = ei[meet], fi[meet]
     fe = f[fi]
     shares = ((fe == e[ei, 0:1]) | (fe == e[ei, 1:2])).any(axis=1)
     ei, fi = ei[~shares], fi[~shares]
@@ -165,4 +200,4 @@ def self_crossing_edges(mesh: trimesh.Trimesh, eps: float = 1e-6) -> int:
     w = np.einsum("ij,ij->i", d, qv) * inv
     t = np.einsum("ij,ij->i", e2, qv) * inv
     cross = ok & (u > eps) & (w > eps) & (u + w < 1 - eps) & (t > eps) & (t < 1 - eps)
-    return int(len(np.unique(ei[cross])))
+    return v, e[np.unique(ei[cross])]

@@ -1,0 +1,127 @@
+"""The readout's safety net (issue 12, items 2–3): its cost per mesh and what it does to
+accuracy against the physics drapes.
+
+Per test-split garment of the committed dataset, the shipped model's mesh is read out
+twice — without the safety net and with it — and each is compared with the garment's
+Newton drape: Chamfer / P2S (cm), share of vertices inside the body, welded max-edge
+ratio, self-crossing edges. Timings: CPU milliseconds of the body push alone
+(`push_clear`) and of the whole net (spike repair + push + normals) on the same meshes,
+medians over repeats.
+
+    .venv/bin/python benchmarks/clearance.py [--limit N] [--types T ...] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from nsm_core import clearance, metrics
+from nsm_core.evaluate import DEFAULT_DATA, select_records
+
+
+def _cpu_ms(fn, repeats: int) -> float:
+    """Median CPU milliseconds of fn() (process time: steadier than wall time on shared
+    cores)."""
+    fn()
+    ts = []
+    for _ in range(repeats):
+        t0 = time.process_time()
+        fn()
+        ts.append(time.process_time() - t0)
+    return float(np.median(ts) * 1e3)
+
+
+def _panel_edges(ro) -> np.ndarray:
+    f = np.asarray(ro.mesh.faces)
+    e = np.unique(np.sort(f[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1), axis=0)
+    return e[ro.panel_id[e[:, 0]] == ro.panel_id[e[:, 1]]]
+
+
+def run(limit: int, types: list[str] | None, repeats: int, crossings: bool) -> dict:
+    """Per-garment rows and a summary (see the module docstring)."""
+    import torch
+
+    from nsm_core.data import GarmentDataset
+    from nsm_core.pipeline import GarmentModel
+    from nsm_core.readout import readout
+    from nsm_core.uv.garment import pattern_masks
+
+    torch.set_num_threads(1)
+    model = GarmentModel.from_assets(threads=1)
+    dataset = GarmentDataset(DEFAULT_DATA)
+    rows = []
+    for rec in select_records(dataset, "test", types, limit):
+        g = dataset.load(rec)
+        gt = g.box.to_trimesh(g.positions)
+        maps = model.decode_maps(model.encode(g.pattern))
+        masks = pattern_masks(g.pattern, model.res, model.frames)
+        raw = readout(g.pattern, maps, masks, model.frames, safety=False)
+        safe = readout(g.pattern, maps, masks, model.frames)
+        row = {"id": rec.id, "type": rec.type, "vertices": len(safe.mesh.vertices)}
+        for name, ro in (("raw", raw), ("safe", safe)):
+            m = ro.mesh
+            row[name] = {"chamfer": metrics.chamfer(m, gt), "p2s": metrics.point_to_surface(m, gt),
+                         "inside": metrics.inside_share(m),
+                         "min_distance": float(clearance.clearance_of(m.vertices).min()),
+                         "max_edge_ratio": metrics.max_edge_ratio(m)}
+            if crossings:
+                row[name]["self_crossing"] = metrics.self_crossing_edges(m)
+        v = np.asarray(raw.mesh.vertices)
+        pe = _panel_edges(raw)
+        row["push_ms"] = _cpu_ms(lambda v=v: clearance.push_clear(v), repeats)
+        row["net_ms"] = _cpu_ms(lambda v=v, raw=raw, pe=pe: clearance.safety_net(
+            v, raw.mesh.faces, raw.uv, pe, raw.seam_pairs), repeats)
+        row["drape_inside"] = metrics.inside_share(gt)
+        rows.append(row)
+        print(f"{rec.type:24s} {rec.id:>12s} Chamfer {row['raw']['chamfer']:.3f} → "
+              f"{row['safe']['chamfer']:.3f}  inside {row['raw']['inside']:.3f} → "
+              f"{row['safe']['inside']:.3f}  push {row['push_ms']:.2f} ms", file=sys.stderr)
+    summary = {}
+    for name in ("raw", "safe"):
+        keys = rows[0][name].keys() if rows else ()
+        summary[name] = {k: float(np.mean([r[name][k] for r in rows])) for k in keys}
+        summary[name]["inside_max"] = float(max((r[name]["inside"] for r in rows), default=0))
+        summary[name]["max_edge_ratio_max"] = float(max((r[name]["max_edge_ratio"] for r in rows),
+                                                        default=0))
+    summary["chamfer_worse"] = int(sum(r["safe"]["chamfer"] > r["raw"]["chamfer"] + 1e-4
+                                       for r in rows))
+    summary["push_ms_median"] = float(np.median([r["push_ms"] for r in rows])) if rows else None
+    summary["push_ms_max"] = float(max((r["push_ms"] for r in rows), default=0))
+    summary["net_ms_median"] = float(np.median([r["net_ms"] for r in rows])) if rows else None
+    summary["n"] = len(rows)
+    return {"units": "cm, ms (CPU)", "summary": summary, "garments": rows}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: a text summary, or one JSON object with --json."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--limit", type=int, default=3, help="test garments per type (default 3)")
+    ap.add_argument("--types", nargs="+", default=None, help="only these garment types")
+    ap.add_argument("--repeats", type=int, default=20, help="timing repeats per mesh")
+    ap.add_argument("--no-crossings", action="store_true", help="skip the self-crossing count")
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    a = ap.parse_args(argv)
+    out = run(a.limit, a.types, a.repeats, not a.no_crossings)
+    if a.json:
+        print(json.dumps(out))
+        return 0
+    s = out["summary"]
+    print(f"{s['n']} test garments; mean over garments (cm), raw → with the safety net")
+    for k in s["raw"]:
+        print(f"  {k:<20s} {s['raw'][k]:8.4f} → {s['safe'][k]:8.4f}")
+    print(f"  Chamfer worse on {s['chamfer_worse']} garment(s)")
+    print(f"  push_clear: median {s['push_ms_median']:.2f} ms, max {s['push_ms_max']:.2f} ms CPU "
+          f"per mesh; whole net median {s['net_ms_median']:.2f} ms")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
