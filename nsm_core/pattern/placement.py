@@ -7,8 +7,9 @@ files in Maya's frame. NSM's decoder ignores placement, but a drape starts from 
 a template-frame skirt would fall from wherever the file put it. The correction is one
 rigid move per pattern, from the panels' roles (`slots.roles`) and the body's landmarks:
 the torso's top (the side-neck point) goes where our templates put it, or, for a garment
-worn below the waist, its waistline to the body's waist; x is centred on the body and z on
-its cross-section. Deterministic and O(vertices): the dataset sampler calls it per sample.
+worn below the waist, its waistline to the body's waist; x is centred on the body and z
+half way between the planes where our templates lay front and back panels at that height.
+Deterministic and O(vertices): the dataset sampler calls it per sample.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from .model import SewingPattern
 # body's neck base (templates.body_frame: SIDE_NECK_Y − NECK_Y).
 SIDE_NECK_ABOVE_NECK_CM = 0.8
 # Below this, a move is left out: the pattern already sits on our body.
-TOLERANCE_CM = 0.5
+TOLERANCE_CM = 1.0
 
 # z up → y up: (x, y, z) → (x, z, −y).
 _Z_UP_TO_Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
@@ -74,6 +75,14 @@ def _up_axis(pattern: SewingPattern, placed: dict[str, np.ndarray], roles) -> st
     return "z" if flat > 0.9 and span[2] > span[1] else "y"
 
 
+def _depth_centre(y_lo: float, y_hi: float) -> float:
+    """z (cm) half way between where our templates lay a front and a back panel spanning
+    heights [y_lo, y_hi] (clear of the body's profile there)."""
+    from ..templates.body_frame import back_plane, front_plane
+
+    return (front_plane(y_lo, y_hi) + back_plane(y_lo, y_hi)) / 2
+
+
 def normalise_placement(pattern: SewingPattern, landmarks: dict | None = None
                         ) -> tuple[SewingPattern, PlacementCorrection]:
     """(a copy of `pattern` placed on our body, what was done). Units were already made cm
@@ -107,19 +116,17 @@ def normalise_placement(pattern: SewingPattern, landmarks: dict | None = None
         anchor, names = "side_neck", torso
         frm = max(float(placed[n][:, 1].max()) for n in torso)
         to = float(landmarks["neck_height"]) + SIDE_NECK_ABOVE_NECK_CM
-        section = landmarks["chest"]
     elif lower:
         anchor, names = "waist", lower
         frm = max(float(placed[n][:, 1].max()) for n in lower)
         to = float(landmarks["waist"]["height"])
-        section = landmarks["hip"]
     else:
         notes.append("no torso, skirt or pants panel to anchor on: placement kept")
         return out, PlacementCorrection(src.get("units_in_meter"), bool(src.get("units_inferred")),
                                         up, (0.0, 0.0, 0.0), "none", None, None, tuple(notes))
     core = np.concatenate([placed[n] for n in names])
     body_x = float(landmarks.get("joints", {}).get("root", [0.0])[0])
-    body_z = (float(section["front_z"]) + float(section["back_z"])) / 2
+    body_z = _depth_centre(float(core[:, 1].min()) + to - frm, to)
     shift = np.array([body_x - (core[:, 0].min() + core[:, 0].max()) / 2, to - frm,
                       body_z - (core[:, 2].min() + core[:, 2].max()) / 2])
     shift[np.abs(shift) < TOLERANCE_CM] = 0.0

@@ -1,0 +1,174 @@
+"""Slot matching by structure: split torso halves merged, numbered skirt panels, parts
+without a slot named, predictions split back; the shared GarmentCode files."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from nsm_core import templates
+from nsm_core.panels import load_registry, slots_of
+from nsm_core.pattern.io import load_pattern
+from nsm_core.pattern.model import Edge, EdgeRef, Panel, SewingPattern, Stitch
+from nsm_core.pattern.validate import validate
+from nsm_core.readout import ReadoutMesh
+from nsm_core.slots import match_slots, panel_roles
+
+GARMENTCODE = Path(__file__).resolve().parents[3] / "shared" / "reference" / "garmentcode"
+
+
+def split_front_tee() -> SewingPattern:
+    """tee_sleeveless with its front cut into left/right halves along x = 0, sewn together
+    along that centre line, named GarmentCode-style."""
+    tee = templates.default_pattern("tee_sleeveless")
+    f = tee.panels["front"]
+    v = f.vertices  # 0 centre neck, 1–4 the wearer's right (x < 0), 4→5 the hem, 5–8 left
+    hem_mid = np.array([0.0, v[4][1]])
+    right = Panel("right_ftorso", np.vstack([v[0:5], hem_mid]),
+                  [f.edges[0].copy(), f.edges[1].copy(), f.edges[2].copy(), f.edges[3].copy(),
+                   Edge(4, 5), Edge(5, 0)], f.translation, f.rotation)
+    lv = np.vstack([hem_mid, v[5:9], v[0]])
+    left_edges = [Edge(0, 1)]
+    for k, e in enumerate(f.edges[5:9]):
+        c = e.copy()
+        c.start, c.end = k + 1, k + 2
+        left_edges.append(c)
+    left_edges.append(Edge(5, 0))
+    left = Panel("left_ftorso", lv, left_edges, f.translation, f.rotation)
+    back = tee.panels["back"].copy()
+    back.name = "btorso"
+    # front edges 1, 3 (right shoulder, side) are right's 1, 3; 5, 7 are left's 2, 4.
+    st = [Stitch(EdgeRef("btorso", 7), EdgeRef("right_ftorso", 1)),
+          Stitch(EdgeRef("btorso", 5), EdgeRef("right_ftorso", 3)),
+          Stitch(EdgeRef("btorso", 3), EdgeRef("left_ftorso", 2)),
+          Stitch(EdgeRef("btorso", 1), EdgeRef("left_ftorso", 4)),
+          Stitch(EdgeRef("right_ftorso", 5), EdgeRef("left_ftorso", 5))]
+    return SewingPattern("split_tee", {"left_ftorso": left, "right_ftorso": right,
+                                       "btorso": back}, st)
+
+
+def test_split_torso_halves_merge_into_the_slot_panel():
+    p = split_front_tee()
+    validate(p)
+    m = match_slots(p)
+    assert m.encodable and not m.direct and m.registry_type == "tee_sleeveless"
+    assert m.slots == {"left_ftorso": "shirt_front", "right_ftorso": "shirt_front",
+                       "btorso": "shirt_back"}
+    assert m.merged["front"] == ["left_ftorso", "right_ftorso"]
+    sp = m.slot_pattern
+    validate(sp)
+    assert {a.slot for a in slots_of(sp).values()} == {"shirt_front", "shirt_back"}
+    # The merged front's slot corners are the original front's, wherever its ids went.
+    reg = load_registry()
+    orig = templates.default_pattern("tee_sleeveless").panels["front"]
+    starts = reg.types["tee_sleeveless"]["front"]["starts"]
+    got = sp.panels["front"]
+    got_pts = got.vertices[starts] * (1 if _same_sense(got, orig) else np.array([-1.0, 1.0]))
+    np.testing.assert_allclose(got_pts, orig.vertices[starts], atol=1e-6)
+    # The centre seam is gone; the four torso stitches remain.
+    assert len(sp.stitches) == 4
+
+
+def _same_sense(a: Panel, b: Panel) -> bool:
+    from nsm_core.pattern.geometry import panel_outline, signed_area
+
+    return np.sign(signed_area(panel_outline(a, 4))) == np.sign(signed_area(panel_outline(b, 4)))
+
+
+def test_split_back_returns_each_vertex_to_its_half():
+    m = match_slots(split_front_tee())
+    sp = m.slot_pattern
+    names = list(sp.panels)
+    front = sp.panels["front"]
+    # Fake read-out: a few points of the merged front on either side of its centre line.
+    xs = np.array([-10.0, -2.0, 3.0, 12.0])
+    y = front.vertices[:, 1].mean()
+    uv = np.stack([xs, np.full(4, y)], 1)
+    mirrored = not _same_sense(front, templates.default_pattern("tee_sleeveless").panels["front"])
+    world_x = -xs if mirrored else xs  # the wearer's left is +x in the original frame
+    ro = ReadoutMesh(trimesh.Trimesh(np.c_[uv, np.zeros(4)], [[0, 1, 2], [1, 2, 3]],
+                                     process=False),
+                     panel_id=np.full(4, names.index("front")), slot_id=np.zeros(4, int),
+                     uv=uv, seam_pairs=np.zeros((0, 2), int), panel_names=names)
+    back = m.split_back(ro)
+    got = [back.panel_names[i] for i in back.panel_id]
+    assert got == ["left_ftorso" if x > 0 else "right_ftorso" for x in world_x]
+    # uv are back in the halves' own frames, which here are the original front's.
+    np.testing.assert_allclose(np.abs(back.uv[:, 0]), np.abs(xs), atol=1e-9)
+
+
+def test_numbered_skirt_panels_find_their_slots():
+    sk = templates.default_pattern("skirt_4_panels")
+    ren = {"front": "skirt_2", "right": "skirt_0", "back": "skirt_3", "left": "skirt_1"}
+    p = SewingPattern("skirt", {ren[n]: Panel(ren[n], q.vertices, [e.copy() for e in q.edges],
+                                              q.translation, q.rotation)
+                                for n, q in sk.panels.items()},
+                      [Stitch(EdgeRef(ren[s.a.panel], s.a.edge), EdgeRef(ren[s.b.panel], s.b.edge))
+                       for s in sk.stitches])
+    m = match_slots(p)
+    assert m.encodable and m.registry_type == "skirt_4_panels", m.parts
+    want = {ren[n]: d["slot"] for n, d in load_registry().types["skirt_4_panels"].items()}
+    assert m.slots == want
+
+
+def test_parts_without_a_slot_are_named():
+    p = split_front_tee()
+    cuff = Panel("left_cuff", np.array([[0, 0], [10, 0], [10, 4], [0, 4.0]]),
+                 [Edge(0, 1), Edge(1, 2), Edge(2, 3), Edge(3, 0)], np.array([60.0, 130, 0]))
+    p.panels["left_cuff"] = cuff
+    m = match_slots(p)
+    assert not m.encodable
+    assert "cuffs: no slot" in m.parts
+    assert m.reasons["left_cuff"] == "cuffs: no slot"
+    err = m.error()
+    assert "left_cuff" in err.panels and "cuffs: no slot" in str(err)
+
+
+def test_registry_layouts_map_directly():
+    for t in ("tee", "skirt_8_panels", "wb_pants_straight"):
+        p = templates.default_pattern(t)
+        m = match_slots(p)
+        assert m.direct and m.slot_pattern is p
+        assert m.slots == {n: a.slot for n, a in slots_of(p).items()}
+
+
+def test_roles_from_placement_and_names():
+    roles = panel_roles(templates.default_pattern("jumpsuit"))
+    assert roles["Lfront"].role == "pants" and roles["Lfront"].lr == "left"
+    assert roles["Lfront"].side == "front" and roles["Rback"].side == "back"
+    assert roles["lfsleeve"].role == "sleeve" and roles["up_front"].role == "torso"
+
+
+@pytest.fixture
+def garmentcode():
+    if not GARMENTCODE.is_dir():
+        if os.environ.get("CI") == "true":
+            pytest.fail("../shared/reference/garmentcode is missing in CI")
+        pytest.skip("../shared/reference is not present: GarmentCode slot matching NOT RUN")
+    return GARMENTCODE
+
+
+@pytest.mark.parametrize("name, rtype", [("shirt_mean", "tee"), ("js_mean_all", "jumpsuit"),
+                                         ("dress_pencil", "dress_sleeveless")])
+def test_garmentcode_base_types_encode(garmentcode, name, rtype):
+    p = load_pattern(garmentcode / f"{name}.json")
+    m = match_slots(p)
+    assert m.encodable and m.registry_type == rtype, m.parts
+    assert set(m.slots) == set(p.panels)
+    validate(m.slot_pattern)
+    from nsm_core.encoding import PCAEncoder
+    from nsm_core.pipeline import MODEL_DIR
+
+    if (MODEL_DIR / "encoder.npz").exists():
+        gamma = PCAEncoder.load(MODEL_DIR / "encoder.npz").encode(m.slot_pattern)
+        assert np.isfinite(gamma).all()
+
+
+def test_garmentcode_hooded_top_says_why(garmentcode):
+    m = match_slots(load_pattern(garmentcode / "hoody_mean.json"))
+    assert not m.encodable
+    assert m.parts == ["no garment type combines the groups shirt, hood"]
