@@ -33,6 +33,7 @@ AIM_MARGIN_CM = 0.05  # deep inside, vertices land this far beyond the clearance
 BAND_CM = 0.7  # the push fades out this far beyond the clearance
 SPIKE_STRETCH = 2.0  # 3D ÷ 2D length of an edge beyond which it counts as overstretched
 SPIKE_SLACK_CM = 0.5  # ... and by more than this, so millimetre edges are not flagged
+REPAIR_PASSES = 4  # spike repair passes (a spike a few vertices wide needs more than one)
 
 
 @dataclass
@@ -266,51 +267,69 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
     if rest is None:
         d2 = uv[e[:, 0]] - uv[e[:, 1]]
         rest = np.sqrt(np.einsum("ij,ij->i", d2, d2))
-    d3 = v[e[:, 0]] - v[e[:, 1]]
-    over = np.einsum("ij,ij->i", d3, d3) > (stretch * rest + slack) ** 2
-    if not over.any():
-        return v
+    limit = (stretch * np.asarray(rest, dtype=np.float64) + slack) ** 2
+    groups = groups if groups is not None else SeamGroups.of(pairs)
     deg = np.bincount(e.ravel(), minlength=n)
-    bad_deg = np.bincount(e[over].ravel(), minlength=n)
-    outlier = (bad_deg * 2 > deg) & (deg > 0)
-    # An overstretched edge whose ends both look sound still has a culprit: the end with
-    # the larger share of overstretched edges.
-    cand = e[over & ~outlier[e[:, 0]] & ~outlier[e[:, 1]]]
-    if len(cand):
-        share = bad_deg / np.maximum(deg, 1)
-        outlier[np.where(share[cand[:, 0]] >= share[cand[:, 1]], cand[:, 0], cand[:, 1])] = True
-    bad = np.nonzero(outlier)[0]
     src = np.concatenate([e[:, 0], e[:, 1]])
     dst = np.concatenate([e[:, 1], e[:, 0]])
+    fixed = np.zeros(n, dtype=bool)
+    # A spike often spans a few vertices (one bad texel feeds four bilinear lookups): each
+    # pass rebuilds the outliers that have sound neighbours, the next the ones inside.
+    for _ in range(REPAIR_PASSES):
+        d3 = v[e[:, 0]] - v[e[:, 1]]
+        over = np.einsum("ij,ij->i", d3, d3) > limit
+        if not over.any():
+            break
+        bad_deg = np.bincount(e[over].ravel(), minlength=n)
+        outlier = (bad_deg * 2 > deg) & (deg > 0)
+        # An overstretched edge whose ends both look sound still has a culprit: the end
+        # with the larger share of overstretched edges.
+        cand = e[over & ~outlier[e[:, 0]] & ~outlier[e[:, 1]]]
+        if len(cand):
+            share = bad_deg / np.maximum(deg, 1)
+            outlier[np.where(share[cand[:, 0]] >= share[cand[:, 1]], cand[:, 0],
+                             cand[:, 1])] = True
+        done = _rebuild(v, uv, outlier, src, dst)
+        if not done.any():
+            break
+        fixed |= done
+        if len(groups.members) and done[groups.members].any():
+            # a rebuilt stitched vertex takes its group along (mean of the rebuilt members)
+            m, g = groups.members, groups.group
+            w = done[m].astype(np.float64)
+            cnt = np.bincount(g, weights=w)
+            hit = cnt[g] > 0
+            mean = np.stack([np.bincount(g, weights=w * v[m, k]) for k in range(3)], axis=1)
+            v[m[hit]] = mean[g[hit]] / cnt[g[hit], None]
+    if report is not None:
+        report.repaired = int(fixed.sum())
+    return v
+
+
+def _rebuild(v: np.ndarray, uv: np.ndarray, outlier: np.ndarray, src: np.ndarray,
+             dst: np.ndarray) -> np.ndarray:
+    """Move each outlier with sound neighbours (directed edges src → dst) to their affine
+    fit (uv → 3D) at its uv, in place; returns which vertices moved (V,) bool."""
     keep = outlier[src] & ~outlier[dst]
     src, dst = src[keep], dst[keep]
     order = np.argsort(src, kind="stable")
     src, dst = src[order], dst[order]
+    bad = np.unique(src)
     starts = np.searchsorted(src, bad)
     ends = np.searchsorted(src, bad, side="right")
-    fixed = np.zeros(n, dtype=bool)
+    done = np.zeros(len(v), dtype=bool)
+    new = {}
     for i, s0, s1 in zip(bad, starts, ends, strict=True):
         nb = dst[s0:s1]
-        if len(nb) == 0:
-            continue  # no sound neighbour to rebuild it from
         a = np.c_[uv[nb] - uv[i], np.ones(len(nb))]
         if len(nb) >= 3 and np.linalg.matrix_rank(a) == 3:
-            v[i] = np.linalg.lstsq(a, v[nb], rcond=None)[0][2]
+            new[i] = np.linalg.lstsq(a, v[nb], rcond=None)[0][2]
         else:
-            v[i] = v[nb].mean(axis=0)
-        fixed[i] = True
-    groups = groups if groups is not None else SeamGroups.of(pairs)
-    if len(groups.members) and fixed[groups.members].any():
-        # a repaired stitched vertex takes its group along (mean of the repaired members)
-        m, g = groups.members, groups.group
-        w = fixed[m].astype(np.float64)
-        cnt = np.bincount(g, weights=w)
-        hit = cnt[g] > 0
-        mean = np.stack([np.bincount(g, weights=w * v[m, k]) for k in range(3)], axis=1)
-        v[m[hit]] = mean[g[hit]] / cnt[g[hit], None]
-    if report is not None:
-        report.repaired = int(fixed.sum())
-    return v
+            new[i] = v[nb].mean(axis=0)
+        done[i] = True
+    for i, p in new.items():
+        v[i] = p
+    return done
 
 
 def smooth_normals(vertices: np.ndarray, faces: np.ndarray, pairs: np.ndarray | None = None,
