@@ -32,7 +32,7 @@ def _sphere_distance(p: np.ndarray) -> np.ndarray:
 
 def _plane(size: float = 30.0, step: float = 0.5) -> trimesh.Trimesh:
     """A square grid in z = 0, faces wound so normals point +z."""
-    n = int(round(size / step)) + 1
+    n = round(size / step) + 1
     u = np.linspace(-size / 2, size / 2, n)
     x, y = np.meshgrid(u, u, indexing="ij")
     v = np.stack([x.ravel(), y.ravel(), np.zeros(n * n)], axis=1)
@@ -84,7 +84,7 @@ def test_grid_field_reads_the_same_distances_as_the_body_grid_and_its_gradient()
     p = rng.uniform(lo - 10, hi + 10, size=(4000, 3))  # some outside the grid box
     np.testing.assert_allclose(field(p), grid(p), atol=1e-5)
     inside = rng.uniform(lo + 2, hi - 2, size=(500, 3))
-    d, g = field.query(inside, gradient=True)
+    _, g = field.query(inside, gradient=True)
     h = 1e-4
     for k in range(3):
         off = np.zeros(3)
