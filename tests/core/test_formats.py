@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +13,8 @@ from nsm_core.pattern.geometry import abs_to_rel, place_points, sample_edge
 from nsm_core.pattern.io import infer_units, load_notes, load_pattern, pattern_from_dict
 from nsm_core.pattern.validate import find_problems
 
-SHARED = Path(__file__).resolve().parents[3] / "shared" / "reference"
+from .shared_files import SHARED, require_shared
+
 GARMENTCODE = sorted((SHARED / "garmentcode").glob("*.json"))
 EARLY = SHARED / "korosteleva" / "early_format" / "tee_80361bf.json"
 
@@ -63,12 +63,7 @@ def test_curvature_dicts_labels_and_right_wrong_are_read():
 
 @pytest.fixture
 def shared():
-    if not SHARED.is_dir():
-        if __import__("os").environ.get("CI") == "true":
-            pytest.fail("../shared/reference is missing: CI must have the reference files")
-        pytest.skip("../shared/reference is not present: GarmentCode / early-format checks "
-                    "NOT RUN")
-    return SHARED
+    return require_shared("garmentcode")
 
 
 def test_every_garmentcode_file_validates(shared):

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +15,7 @@ from nsm_core.pattern.io import load_pattern
 from nsm_core.pattern.placement import normalise_placement
 from nsm_core.slots.roles import placed_vertices
 
-KOROSTELEVA = Path(__file__).resolve().parents[3] / "shared" / "reference" / "korosteleva"
+from .shared_files import require_shared
 
 
 def _top(pattern, names) -> float:
@@ -79,11 +77,7 @@ def test_placement_is_deterministic_and_does_not_touch_its_input():
 
 @pytest.fixture
 def korosteleva():
-    if not KOROSTELEVA.is_dir():
-        if os.environ.get("CI") == "true":
-            pytest.fail("../shared/reference/korosteleva is missing in CI")
-        pytest.skip("../shared/reference is not present: template placement NOT RUN")
-    return KOROSTELEVA
+    return require_shared("korosteleva")
 
 
 @pytest.mark.parametrize("name", ["skirts/skirt_8_panels", "skirts/skirt_4_panels",

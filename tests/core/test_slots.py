@@ -3,9 +3,6 @@ without a slot named, predictions split back; the shared GarmentCode files."""
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 import pytest
 import trimesh
@@ -18,7 +15,7 @@ from nsm_core.pattern.validate import validate
 from nsm_core.readout import ReadoutMesh
 from nsm_core.slots import match_slots, panel_roles
 
-GARMENTCODE = Path(__file__).resolve().parents[3] / "shared" / "reference" / "garmentcode"
+from .shared_files import require_shared
 
 
 def split_front_tee() -> SewingPattern:
@@ -145,11 +142,7 @@ def test_roles_from_placement_and_names():
 
 @pytest.fixture
 def garmentcode():
-    if not GARMENTCODE.is_dir():
-        if os.environ.get("CI") == "true":
-            pytest.fail("../shared/reference/garmentcode is missing in CI")
-        pytest.skip("../shared/reference is not present: GarmentCode slot matching NOT RUN")
-    return GARMENTCODE
+    return require_shared("garmentcode")
 
 
 @pytest.mark.parametrize("name, rtype", [("shirt_mean", "tee"), ("js_mean_all", "jumpsuit"),
