@@ -41,12 +41,18 @@ def chamfer_points(a: trimesh.Trimesh, b: trimesh.Trimesh, n: int = N_SAMPLES, s
     return float(0.5 * (da.mean() + db.mean()))
 
 
+def surface_distances(a: trimesh.Trimesh, b: trimesh.Trimesh, n: int = 5000, seed: int = 0
+                      ) -> np.ndarray:
+    """(n,) distances, cm, from points sampled on `a` to the surface of `b`."""
+    pts = sample_surface(a, n, seed)
+    _, dist, _ = trimesh.proximity.closest_point(b, pts)
+    return np.asarray(dist)
+
+
 def point_to_surface(pred: trimesh.Trimesh, gt: trimesh.Trimesh, n: int = 5000,
                      seed: int = 0) -> float:
     """Mean distance, cm, from points sampled on `pred` to the surface of `gt`."""
-    pts = sample_surface(pred, n, seed)
-    _, dist, _ = trimesh.proximity.closest_point(gt, pts)
-    return float(np.mean(dist))
+    return float(np.mean(surface_distances(pred, gt, n, seed)))
 
 
 def welded(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
