@@ -79,8 +79,12 @@ class GridField:
 
     def query(self, points: np.ndarray, gradient: bool = False
               ) -> tuple[np.ndarray, np.ndarray | None]:
-        """(signed distance (N,) cm, its gradient (N, 3) inside the grid box or None)."""
+        """(signed distance (N,) cm, its gradient (N, 3) inside the grid box or None);
+        NaN for non-finite points (a broken prediction is left for the caller to see)."""
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        broken = ~np.isfinite(p).all(axis=1)
+        if broken.any():
+            p = np.where(broken[:, None], self.origin, p)
         c = np.clip(p, self.origin, self._upper)
         g = (c - self.origin) / self.spacing
         i0 = np.minimum(g.astype(np.int64), self._shape - 2)
@@ -96,12 +100,15 @@ class GridField:
         off = p - c
         if off.any():
             d += np.linalg.norm(off, axis=1)
+        d[broken] = np.nan
         if not gradient:
             return d, None
         dxy = dx4[:, :2] + (dx4[:, 2:] - dx4[:, :2]) * ty
         gx = dxy[:, 0] + (dxy[:, 1] - dxy[:, 0]) * tz
         gy = dy2[:, 0] + (dy2[:, 1] - dy2[:, 0]) * tz
-        return d, np.stack([gx, gy, dz], axis=1).astype(np.float64) / self.spacing
+        g = np.stack([gx, gy, dz], axis=1).astype(np.float64) / self.spacing
+        g[broken] = np.nan
+        return d, g
 
 
 _FIELD: list[GridField] = []

@@ -45,6 +45,10 @@ ALL_ROW = "All"
 UNSEEN_ROW = "unseen"
 MASK_SOURCES: tuple[str, ...] = ("pattern", "pca")
 METRICS: tuple[str, ...] = ("chamfer", "p2s", "mgle")
+# Surface checks of the read-out mesh itself: share of vertices inside the body (signed
+# distance < 0; `_raw`: before the readout's safety net pushed them out) and the welded
+# max-edge ratio (spikes, tears).
+SURFACE_CHECKS: tuple[str, ...] = ("body_contact", "body_contact_raw", "max_edge_ratio")
 SURFACE_SAMPLES = 5000  # per direction, for P2S and the surface Chamfer
 DEFAULT_DATA = Path(__file__).resolve().parents[1] / "data" / "garments"
 
@@ -123,9 +127,13 @@ def score_readout(ro: ReadoutMesh, gt: trimesh.Trimesh, gt_panel: np.ndarray,
     out: dict = {"nan_vertices": nan, "uv_present": uv_present(ro),
                  "vertices": len(v), "faces": len(ro.mesh.faces)}
     if nan:  # the metrics would be NaN or fail; count the garment, do not score it
-        out.update({k: math.nan for k in METRICS + ("chamfer_points",)})
+        out.update(dict.fromkeys(METRICS + ("chamfer_points",) + SURFACE_CHECKS, math.nan))
     else:
         out.update(score_mesh(ro.mesh, ro.panel_id, ro.uv, gt, gt_panel, gt_uv, seed))
+        out["body_contact"] = metrics.inside_share(ro.mesh)
+        out["body_contact_raw"] = (ro.safety.inside_before / len(v) if ro.safety is not None
+                                   else out["body_contact"])
+        out["max_edge_ratio"] = metrics.max_edge_ratio(ro.mesh)
     gaps = seam_gaps(ro)
     out["seam_median"] = float(np.median(gaps)) if len(gaps) else 0.0
     out["seam_p95"] = float(np.percentile(gaps, 95)) if len(gaps) else 0.0
@@ -202,12 +210,19 @@ def _nanmean(values: list[float]) -> float | None:
 
 
 def aggregate(scores: list[GarmentScore], source: str) -> dict:
-    """A row's numbers for one source: mean Chamfer/P2S/MGLE over its garments, seam gaps
+    """A row's numbers for one source: mean Chamfer/P2S/MGLE and surface checks (mean,
+    max; garments with a welded edge > 4× the median) over its garments, seam gaps
     pooled over every stitched pair (median, p95), NaN vertices summed, UVs on all."""
     have = [s for s in scores if source in s.scores]
     out: dict = {"n": len(have)}
-    for k in METRICS + ("chamfer_points",):
-        out[k] = _nanmean([s.scores[source][k] for s in have])
+    for k in METRICS + ("chamfer_points",) + SURFACE_CHECKS:
+        out[k] = _nanmean([s.scores[source].get(k) for s in have])
+    for k in SURFACE_CHECKS:
+        vals = [s.scores[source].get(k) for s in have]
+        vals = [x for x in vals if x is not None and math.isfinite(x)]
+        out[k + "_max"] = float(max(vals)) if vals else None
+    edges = [s.scores[source].get("max_edge_ratio") for s in have]
+    out["max_edge_over_4"] = int(sum(1 for x in edges if x is not None and x > 4.0))
     gaps = np.concatenate([s.gaps[source] for s in have]) if have else np.zeros(0)
     out["seam_median"] = float(np.median(gaps)) if len(gaps) else None
     out["seam_p95"] = float(np.percentile(gaps, 95)) if len(gaps) else None
@@ -245,7 +260,11 @@ def build_report(scores: list[GarmentScore], sources: Sequence[str]) -> dict:
                         "seam_raw_median": a["seam_raw_median"],
                         "seam_raw_p95": a["seam_raw_p95"],
                         "nan_vertices": a["nan_vertices"], "uv_present": a["uv_present"],
-                        "readout_ms_median": a["readout_ms_median"]}
+                        "readout_ms_median": a["readout_ms_median"],
+                        **{k: a[k] for k in ("body_contact", "body_contact_raw",
+                                             "body_contact_max", "body_contact_raw_max",
+                                             "max_edge_ratio", "max_edge_ratio_max",
+                                             "max_edge_over_4")}}
     return {"rows": rows, "unseen_by_category": unseen, "readout": overall,
             "failures": [{"id": s.id, "type": s.type, "error": s.error}
                          for s in scores if s.error is not None]}
@@ -308,14 +327,15 @@ def _f(v, width: int = 7, digits: int = 3) -> str:
 
 
 def format_table(report: dict, title: str = "") -> str:
-    """Table 3 as text: one line per row, Chamfer/P2S/MGLE per source, mask IoU, cm."""
+    """Table 3 as text: one line per row, Chamfer/P2S/MGLE per source (cm), share of
+    vertices inside the body (%), worst welded max-edge ratio, mask IoU."""
     sources = report["sources"]
     head = f"{'category':<10} {'n':>4}"
     sub = f"{'':<10} {'':>4}"
     for src in sources:
         label = {"pattern": "pattern masks", "pca": "PCA⁻¹ masks"}.get(src, src)
-        head += f" | {label:^23}"
-        sub += f" | {'Chamfer':>7} {'P2S':>7} {'MGLE':>7}"
+        head += f" | {label:^38}"
+        sub += f" | {'Chamfer':>7} {'P2S':>7} {'MGLE':>7} {'inside%':>7} {'edge×':>6}"
     if "pca" in sources:
         head += f" | {'mask':>6}"
         sub += f" | {'IoU':>6}"
@@ -327,7 +347,9 @@ def format_table(report: dict, title: str = "") -> str:
         line = f"{name:<10} {row['n']:>4}"
         for src in sources:
             a = row[src]
-            line += " | " + " ".join(_f(a[k]) for k in METRICS)
+            contact = None if a.get("body_contact") is None else 100 * a["body_contact"]
+            line += " | " + " ".join(_f(a[k]) for k in METRICS) + " " + _f(contact, 7, 2) \
+                + " " + _f(a.get("max_edge_ratio_max"), 6, 1)
         if "pca" in sources:
             line += " | " + _f(row["mask_iou"], 6)
         lines.append(line)
@@ -339,6 +361,13 @@ def format_table(report: dict, title: str = "") -> str:
                      f"({_f(a.get('seam_raw_median'), 0)} / {_f(a.get('seam_raw_p95'), 0)})   "
                      f"NaN {a['nan_vertices']}   UVs {'yes' if a['uv_present'] else 'NO'}   "
                      f"{_f(a['readout_ms_median'], 6, 1)} ms")
+        if a.get("body_contact") is not None:
+            lines.append(f"  {'':<12} inside the body: mean {100 * a['body_contact']:.2f} %, "
+                         f"max {100 * a['body_contact_max']:.2f} % (before the safety net "
+                         f"{100 * a['body_contact_raw']:.2f} % / "
+                         f"{100 * a['body_contact_raw_max']:.2f} %); welded max edge ÷ "
+                         f"median: max {a['max_edge_ratio_max']:.1f}, "
+                         f"{a['max_edge_over_4']} garment(s) over 4")
     if report.get("unseen_by_category"):
         parts = []
         for c, row in report["unseen_by_category"].items():
