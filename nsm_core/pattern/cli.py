@@ -150,7 +150,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
             print(f"{f}: error: {exc}")
             bad += 1
             continue
+        from .io import load_notes
+
         errors, warnings = find_problems(pattern)
+        warnings = [*load_notes(pattern), *warnings]
         for e in errors:
             print(f"{f}: error: {e}")
         for w in warnings:
