@@ -23,6 +23,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import UnsupportedPanelError
+from ..lru import LRU
 from ..panels import Registry, load_registry, match_type
 from ..pattern.geometry import panel_outline, place_points, rotation_matrix, signed_area
 from ..pattern.model import Edge, EdgeRef, Panel, SewingPattern, Stitch
@@ -341,6 +342,17 @@ _KEYED = (
 )
 
 
+# Corner vertex ids per slot panel, by pattern topology: while a user drags points of a
+# GarmentCode garment, its corners stay the vertices they were (a refit costs 0.1–0.4 s).
+_CORNERS: LRU[dict[str, list[int]]] = LRU(64)
+
+
+def _topology(pattern: SewingPattern, rtype: str) -> tuple:
+    return (rtype, tuple((n, tuple((e.start, e.end) for e in p.edges),
+                          tuple(np.round(p.rotation, 3))) for n, p in pattern.panels.items()),
+            tuple((s.a, s.b) for s in pattern.stitches))
+
+
 def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatch:
     """Map every panel to a slot by structure (see the module doc); never raises."""
     reg = reg or load_registry()
@@ -425,6 +437,7 @@ def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatc
         out.reasons = dict.fromkeys(pattern.panels, msg)
         return out
     slot_name = {d["slot"]: name for name, d in reg.types[rtype].items()}
+    corners = _CORNERS.get(_topology(pattern, rtype), dict)
     panels: dict[str, Panel] = {}
     emap: dict[EdgeRef, EdgeRef] = {}
     dropped: set[int] = set()
@@ -463,10 +476,15 @@ def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatc
                 out._halves[name] = ((np.diag([-1.0, 1.0]), np.zeros(2)),)
         starts = [e.start for e in panel.edges]
         cand = _frame_2d(ref, place_points(panel, panel.vertices[starts]))
-        # Normalised by the corners' own boxes: a curved hem or waist bulges past them.
-        picks, misfit = _fit_turned(cand, cand, ref_pts, ref_pts, _vertex_penalties(panel))
-        renum = (_renumber(panel, [starts[i] for i in picks], ids)
-                 if len(starts) >= len(ids) else None)
+        if name in corners:  # same loops as the last fit: an edit moved points, not corners
+            picked, misfit = corners[name], 0.0
+        else:
+            # Normalised by the corners' own boxes: a curved hem or waist bulges past them.
+            picks, misfit = _fit_turned(cand, cand, ref_pts, ref_pts, _vertex_penalties(panel))
+            picked = [starts[i] for i in picks]
+        renum = _renumber(panel, picked, ids) if len(starts) >= len(ids) else None
+        if misfit <= MAX_CORNER_MISFIT and renum is not None:
+            corners[name] = picked
         if misfit > MAX_CORNER_MISFIT or renum is None:
             refuse(roles[origin[0]].role, origin, f"{', '.join(origin)} do not have the shape "
                    f"of slot {slot} (corner misfit {misfit:.2f})")
