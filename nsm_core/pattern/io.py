@@ -213,10 +213,12 @@ def infer_units(data: dict) -> tuple[float, str]:
     largest = max(extents)
     for units, label in _UNIT_CANDIDATES:
         k = 100.0 / units
-        if np.all(span * k <= _MAX_SPAN_CM) and _PANEL_EXTENT_CM[0] <= largest * k <= _PANEL_EXTENT_CM[1]:
+        lo, hi = _PANEL_EXTENT_CM
+        if np.all(span * k <= _MAX_SPAN_CM) and lo <= largest * k <= hi:
+            size = " × ".join(f"{v:.0f}" for v in span * k)
             return units, (f"read as {label} (units_in_meter {units:g}), the first usual unit "
-                           f"in which it fits an adult body: {span[0] * k:.0f} × {span[1] * k:.0f} × "
-                           f"{span[2] * k:.0f} cm, largest panel {largest * k:.0f} cm")
+                           f"in which it fits an adult body: {size} cm, largest panel "
+                           f"{largest * k:.0f} cm")
     raise PatternFormatError(
         "missing properties.units_in_meter, and the panel sizes fit no usual unit "
         f"(cm, Maya ×300, mm, m, inch; placed size {span[0]:.4g} × {span[1]:.4g} × "
