@@ -135,12 +135,24 @@ class Document:
 
     def edit(self, candidate: SewingPattern, text: str, merge_key: Any = None) -> bool:
         """Push a handle edit (merging with earlier steps of the same drag); False if refused."""
-        problem = self.check(candidate)
+        problem = self.check(self._changed_part(candidate))
         if problem is not None:
             self.message.emit(f"Edit refused: {problem}")
             return False
         self.undo_stack.push(DragHandleCommand(self, self._pattern, candidate, text, merge_key))
         return True
+
+    def _changed_part(self, candidate: SewingPattern) -> SewingPattern:
+        """The candidate's panels whose shape differs from the document's, when the
+        structure is the same (a handle edit): only they can have become invalid."""
+        if structure_key(candidate) != structure_key(self._pattern):
+            return candidate
+        cur = self._pattern.panels
+        changed = {n: p for n, p in candidate.panels.items()
+                   if p.geometry_key() != cur[n].geometry_key()}
+        sub = candidate.copy()
+        sub.panels, sub.stitches = changed or dict(candidate.panels), []
+        return sub
 
     def replace(self, candidate: SewingPattern, text: str) -> bool:
         """Push a whole-pattern change (swap, apply interpolation); False if refused."""

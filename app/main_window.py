@@ -47,7 +47,8 @@ class MainWindow(QMainWindow):
     """NSM Studio's main window.
 
     `model_factory` builds the garment model on the job thread (default: the shipped
-    assets); `drape_fn` replaces the physics process (tests); `interactive` enables the
+    assets); `drape_fn` / `physics_fn` replace the physics process (tests); `interactive`
+    enables the
     dialogs that block (save-changes and recovery questions).
     Signals: mesh_ready(kind) after each mesh reaches the viewport, model_ready(ok),
     import_finished(ok).
@@ -60,7 +61,8 @@ class MainWindow(QMainWindow):
     def __init__(self, pattern: SewingPattern | None = None, path: str | Path | None = None,
                  model_factory: Callable[[], Any] | None = None, drape_fn: Any = None,
                  interactive: bool = False, autosave_ms: int = AUTOSAVE_MS, parent=None,
-                 reconstructor_factory: Callable[[Any], Any] | None = None):
+                 reconstructor_factory: Callable[[Any], Any] | None = None,
+                 physics_fn: Any = None):
         super().__init__(parent)
         self.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
         self.setObjectName("nsm_main_window")
@@ -70,7 +72,7 @@ class MainWindow(QMainWindow):
             pattern = load_any(path)
         self._post = QtPost(self)
         self.session = s = EditorSession(pattern, path, self._post, model_factory, drape_fn,
-                                         reconstructor_factory)
+                                         reconstructor_factory, physics_fn)
         self.doc = s.doc
         self.edit_to_pixels_ms: list[float] = []  # per shown mesh: edit → frame (benchmarks)
         self._build_ui()

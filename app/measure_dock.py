@@ -62,10 +62,26 @@ class MeasureDock(QDockWidget):
         self._timer.setSingleShot(True)
         self._timer.setInterval(MEASURE_EVERY_MS)
         self._timer.timeout.connect(self._measure)
+        self._pattern: SewingPattern | None = None
+        self._seam_timer = QTimer(self)
+        self._seam_timer.setSingleShot(True)
+        self._seam_timer.setInterval(MEASURE_EVERY_MS)
+        self._seam_timer.timeout.connect(self.check_now)
 
     # --- seams ---------------------------------------------------------------------------
     def set_pattern(self, pattern: SewingPattern) -> None:
-        """Check every stitch of `pattern`."""
+        """Check every stitch of `pattern` (at most every MEASURE_EVERY_MS during a drag)."""
+        self._pattern = pattern
+        if not self._seam_timer.isActive():
+            self._seam_timer.start()
+
+    def check_now(self) -> None:
+        """Run the pending seam check at once."""
+        self._seam_timer.stop()
+        if self._pattern is not None:
+            self._check(self._pattern)
+
+    def _check(self, pattern: SewingPattern) -> None:
         self._rows = seam_lengths(pattern)
         t = self.seams
         t.setRowCount(len(self._rows))

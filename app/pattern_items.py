@@ -219,9 +219,15 @@ class PanelItems:
     stitch_tags: dict[EdgeRef, TagItem] = field(default_factory=dict)
     name_tag: TagItem | None = None
     ghost: QGraphicsPathItem | None = None
+    shown: tuple | None = None  # the geometry the items show (skip unchanged panels)
 
     def sync(self, panel: Panel, off: np.ndarray) -> None:
         """Move every item to the panel's current geometry (flat-lay offset `off`, cm)."""
+        key = (panel.geometry_key(), off.tobytes())
+        if key == self.shown:
+            return
+        self.shown = key
+
         def q(p) -> QPointF:
             return QPointF(float(p[0] + off[0]), float(-(p[1] + off[1])))
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from itertools import count
 
 import numpy as np
-from PySide6.QtCore import QPointF, QRectF, Qt, Signal
+from PySide6.QtCore import QPointF, QRectF, Qt, QTimer, Signal
 from PySide6.QtGui import QBrush, QColor, QPainter, QPainterPath, QPen
 from PySide6.QtWidgets import QGraphicsItem, QGraphicsPathItem, QGraphicsScene, QGraphicsView
 
@@ -92,6 +92,7 @@ class PatternView(QGraphicsView):
         self._space = False
         self._serial = count(1)
         self._structure = None
+        self._move_to: QPointF | None = None
         self._warned: set[EdgeRef] = set()
         self.doc.pattern_changed.connect(self._on_pattern_changed)
         self._rebuild()
@@ -330,7 +331,12 @@ class PatternView(QGraphicsView):
             self.verticalScrollBar().setValue(self.verticalScrollBar().value() - int(d.y()))
             return
         if self._drag is not None:
-            self.drag_to(self.mapToScene(event.position().toPoint()))
+            # Mouse moves arrive faster than an edit is applied when the GUI is busy:
+            # apply only the newest position, once the queued events are handled.
+            first = self._move_to is None
+            self._move_to = self.mapToScene(event.position().toPoint())
+            if first:
+                QTimer.singleShot(0, self._apply_move)
             return
         item = self._pick(event.position())
         ref = item.ref if isinstance(item, EdgeItem) else None
@@ -349,6 +355,7 @@ class PatternView(QGraphicsView):
             self.unsetCursor()
             return
         if self._drag is not None:
+            self._apply_move()  # the release position is always applied
             self._drag = None
             return
         super().mouseReleaseEvent(event)
@@ -403,6 +410,11 @@ class PatternView(QGraphicsView):
         what = "control point" if d.key.is_control else "vertex"
         return self.doc.edit(candidate, f"Move {d.key.panel} {what} {d.key.index}",
                              merge_key=("drag", d.serial))
+
+    def _apply_move(self) -> None:
+        pos, self._move_to = self._move_to, None
+        if pos is not None:
+            self.drag_to(pos)
 
     def end_drag(self) -> None:
         """Finish the drag (as a mouse release does)."""

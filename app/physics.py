@@ -8,7 +8,9 @@ first 15 %, the simulated time as the next 80 %, the quality check as the rest. 
 asks the child to stop at its next frame and, if it has not answered within
 `CANCEL_GRACE_S`, ends the child (the next drape starts a fresh one).
 
-Tests pass `drape_fn` (drape_pattern's signature), which then runs on a thread here.
+The same child runs the physics path (`nsm_core.physics_path.physics_mesh`) for patterns
+the live model cannot show. Tests pass `drape_fn` (drape_pattern's signature) or
+`physics_fn` (physics_mesh's), which then run on a thread here.
 """
 
 from __future__ import annotations
@@ -56,12 +58,22 @@ def _child_main(conn, cancel_flag) -> None:
             return
         if req is None:
             return
-        pattern, init, seconds = req
+        kind, pattern, init, seconds = req
 
         def progress(f: float, m: str, _c=conn) -> None:
             _c.send(("progress", SETUP_SHARE + SIM_SHARE * float(f), str(m)))
 
         try:
+            if kind == "physics":  # the physics path: a pattern the model cannot show
+                from nsm_core.physics_path import physics_mesh
+
+                conn.send(("progress", 0.02, "placing the pieces on the body"))
+                res = physics_mesh(pattern, progress=progress, cancel=cancel_flag.is_set)
+                conn.send(("physics", res.readout, {
+                    "cached": res.cached, "accepted": res.accepted,
+                    "quality_reason": res.quality_reason,
+                    "total_ms": float(res.timings.get("total_ms", 0.0))}))
+                continue
             if body is None:
                 conn.send(("progress", 0.02, "loading the body"))
                 body = load_body(kind="collision")
@@ -100,14 +112,15 @@ class DrapeServer:
         self._proc.start()
         child.close()
 
-    def run(self, pattern: SewingPattern, init: np.ndarray | None, seconds: float,
+    def run(self, kind: str, pattern: SewingPattern, init: np.ndarray | None, seconds: float,
             progress: Callable[[float, str], None], cancelled: Callable[[], bool]) -> tuple:
-        """Drape in the child; returns its ('done', positions, wall, sim, quality) reply.
+        """Drape in the child (`kind` 'drape', or 'physics' for the physics path); returns
+        its ('done', positions, wall, sim, quality) or ('physics', readout, info) reply.
         Raises DrapeCancelled (within ~1 s of `cancelled()`) or NSMError."""
         with self._lock:
             self._ensure()
             self._cancel.clear()
-            self._conn.send((pattern, init, seconds))
+            self._conn.send((kind, pattern, init, seconds))
             asked = None
             while True:
                 if cancelled() and asked is None:
@@ -152,6 +165,7 @@ class DrapeJob:
     def __init__(self, pattern: SewingPattern, post: Callable[[Callable[[], None]], None],
                  start: ReadoutMesh | None = None, sim_seconds: float | None = None,
                  drape_fn: Any = None, server: DrapeServer | None = None,
+                 physics_path: bool = False, physics_fn: Any = None,
                  on_progress=None, on_done=None, on_failed=None, on_cancelled=None,
                  on_finished=None):
         self._pattern = pattern.copy()
@@ -160,6 +174,8 @@ class DrapeJob:
             REFINE_SECONDS if start is not None else SCRATCH_SECONDS)
         self._drape = drape_fn
         self._server = server
+        self.physics_path = physics_path
+        self._physics_fn = physics_fn  # tests: physics_mesh's signature, run on a thread
         self._post = post
         self._cb = {"progress": on_progress, "done": on_done, "failed": on_failed,
                     "cancelled": on_cancelled, "finished": on_finished}
@@ -187,6 +203,20 @@ class DrapeJob:
         """True until the run has ended."""
         return self._thread.is_alive()
 
+    def _physics_path(self) -> DrapeOutcome:
+        """The whole pattern through `nsm_core.physics_path` (cached by digest)."""
+        t0 = time.perf_counter()
+        progress = lambda f, m: self._emit("progress", float(f), str(m))  # noqa: E731
+        if self._physics_fn is not None:
+            res = self._physics_fn(self._pattern, progress=progress, cancel=self._cancel.is_set)
+            mesh, info = res.readout, {"cached": getattr(res, "cached", False),
+                                       "accepted": getattr(res, "accepted", True)}
+        else:
+            _, mesh, info = self._server.run("physics", self._pattern, None, 0.0, progress,
+                                             self._cancel.is_set)
+        info = {**info, "physics_path": True, "total_s": time.perf_counter() - t0}
+        return DrapeOutcome(mesh, info)
+
     def _emit(self, name: str, *args: Any) -> None:
         cb = self._cb[name]
         if cb is not None:
@@ -196,6 +226,9 @@ class DrapeJob:
         t0 = time.perf_counter()
         try:
             self._emit("progress", 0.01, "preparing")
+            if self.physics_path:
+                self._emit("done", self._physics_path())
+                return
             box = build_box_mesh(self._pattern)
             init = None if self._start is None else init_from_readout(box, self._start)
             if self._drape is not None:
@@ -207,7 +240,7 @@ class DrapeJob:
                 box = res.box
             else:
                 _, positions, wall, sim, quality = self._server.run(
-                    self._pattern, init, self._seconds,
+                    "drape", self._pattern, init, self._seconds,
                     lambda f, m: self._emit("progress", f, m), self._cancel.is_set)
             mesh = readout_from_box(box, positions)
             info = {"wall_s": float(wall), "total_s": time.perf_counter() - t0,

@@ -174,7 +174,8 @@ class EditorSession:
 
     def __init__(self, pattern: SewingPattern, path: str | Path | None, post: Post,
                  model_factory: Callable[[], Any] | None = None, drape_fn: Any = None,
-                 reconstructor_factory: Callable[[Any], Any] | None = None):
+                 reconstructor_factory: Callable[[Any], Any] | None = None,
+                 physics_fn: Any = None):
         self.doc = Document(pattern, path)
         self.post = post
         self.jobs = JobRunner(post)
@@ -182,6 +183,7 @@ class EditorSession:
         self._model_factory = model_factory or default_model_factory
         self._reconstructor_factory = reconstructor_factory or default_reconstructor_factory
         self._drape_fn = drape_fn
+        self._physics_fn = physics_fn
         self._drape_server: DrapeServer | None = None
         self.mesh_changed = Event()
         self.model_changed = Event()
@@ -205,6 +207,7 @@ class EditorSession:
         self.alpha = 0.0
         self.swapping = False
         self._shown_seq = 0
+        self._physics_next = False
         self.doc.pattern_changed.connect(self._on_doc_changed)
         self.doc.message.connect(self.say)
 
@@ -312,6 +315,11 @@ class EditorSession:
         self.doc.load(pattern, path)
         if self.doc.unsupported:
             self.report_unsupported()
+            if self.drape_job is not None:
+                self.drape_job.cancel()
+                self._physics_next = True  # once the running drape has ended
+            else:
+                self.drape(physics_path=True)
         else:
             self.say(f"Opened {Path(path).name}")
         return True
@@ -321,7 +329,8 @@ class EditorSession:
         bad = self.doc.unsupported
         if bad:
             self.say(f"The live preview does not know piece(s) {', '.join(bad)}: shown greyed "
-                     "in 2D; the other pieces are previewed", 30_000)
+                     "in 2D; the other pieces are previewed, and the whole garment is "
+                     "draped with physics in the background", 30_000)
 
     def save_as(self, path: str | Path) -> bool:
         """Save the pattern (atomically) to `path`."""
@@ -547,9 +556,12 @@ class EditorSession:
         self.import_finished.emit(True)
 
     # --- physics -------------------------------------------------------------------------
-    def drape(self, from_scratch: bool = False, auto: bool = False) -> bool:
+    def drape(self, from_scratch: bool = False, auto: bool = False,
+              physics_path: bool = False) -> bool:
         """Start a physics drape in the background (refine the current mesh, or from
-        rest); `auto` marks a "refine when I pause" run, which the next edit cancels."""
+        rest); `auto` marks a "refine when I pause" run, which the next edit cancels;
+        `physics_path` drapes the whole pattern the way `nsm export` does for what the
+        live model cannot show (cached by pattern digest)."""
         if self.drape_job is not None:
             if not auto:
                 self.say("A simulation is already running")
@@ -557,16 +569,19 @@ class EditorSession:
         start = None
         if not from_scratch and self.last is not None and self.last.kind != "rest":
             start = self.last.readout
-        if self._drape_fn is None and self._drape_server is None:
+        child = self._physics_fn is None if physics_path else self._drape_fn is None
+        if child and self._drape_server is None:
             self._drape_server = DrapeServer()
         job = DrapeJob(self.doc.pattern, self.post, start=start, drape_fn=self._drape_fn,
-                       server=self._drape_server, on_progress=self.physics_progress.emit,
+                       server=self._drape_server, physics_path=physics_path,
+                       physics_fn=self._physics_fn, on_progress=self.physics_progress.emit,
                        on_done=self._drape_done, on_failed=self.say,
                        on_cancelled=lambda: self.say("Physics drape cancelled"),
                        on_finished=self._drape_finished)
         job.auto = auto  # type: ignore[attr-defined]
         self.drape_job, self._drape_pattern = job, self.doc.pattern
-        what = "from scratch" if start is None else "from the live preview"
+        what = "of the whole pattern" if physics_path else (
+            "from scratch" if start is None else "from the live preview")
         self.say(f"Physics drape {what}…", 0)
         self.physics_changed.emit(True)
         job.start()
@@ -582,6 +597,15 @@ class EditorSession:
             self.say("Physics drape finished, but the pattern changed meanwhile: result dropped")
             return
         info = out.info
+        if info.get("physics_path"):
+            self.show(MeshJobResult("physics", out.mesh, {"drape_ms": info["total_s"] * 1e3}))
+            note = "" if info.get("accepted", True) else " (quality: check)"
+            bad = ", ".join(self.doc.unsupported) or "some pieces"
+            self.say(f"Physics drape of the whole garment (the live preview does not know "
+                     f"{bad}; shown greyed in 2D): "
+                     + ("from the physics cache" if info.get("cached") else
+                        f"draped in {info['total_s']:.1f} s") + note, 60_000)
+            return
         q = info.get("quality")
         verdict = "" if q is None else (" · quality ok" if bool(q) else " · quality: check")
         what = "from scratch" if info.get("from_scratch") else "refined from the live preview"
@@ -592,3 +616,6 @@ class EditorSession:
     def _drape_finished(self) -> None:
         self.drape_job = None
         self.physics_changed.emit(False)
+        if self._physics_next:
+            self._physics_next = False
+            self.drape(physics_path=True)

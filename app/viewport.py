@@ -27,6 +27,8 @@ from nsm_core.readout import ReadoutMesh
 
 BODY_COLOR = "#d9cfc7"
 SEAM_COLOR = "#202020"
+POLISH_MS = 250  # after the last new mesh, one full-resolution, anti-aliased render
+DRAFT_SCALE = 0.5  # while meshes keep coming, render at this fraction of the pixels' side
 _SEAM_JUMP = 3.0  # seam polyline breaks where consecutive samples are this × median apart
 
 
@@ -79,6 +81,15 @@ class Viewport(QWidget):
         self.plotter.interactor.installEventFilter(self)
         self.plotter.set_background("#eef0f3", top="#ffffff")
         self.plotter.enable_anti_aliasing("fxaa")
+        # Software GL is fill-bound (a render costs ~ its pixel count) and FXAA is one more
+        # full-screen pass: a new mesh renders as a draft (half the width and height,
+        # scaled up by the blit, no FXAA); once the meshes stop coming the view is
+        # polished at full resolution with FXAA.
+        self._draft = False
+        self._polish = QTimer(self)
+        self._polish.setSingleShot(True)
+        self._polish.setInterval(POLISH_MS)
+        self._polish.timeout.connect(self._polish_render)
         body = load_body("display")
         self._body_mesh = pv.PolyData(np.asarray(body.vertices), _faces_vtk(body.faces))
         self._body_actor = self.plotter.add_mesh(self._body_mesh, color=BODY_COLOR,
@@ -167,8 +178,10 @@ class Viewport(QWidget):
         if self._seams_actor is not None:
             self._seams_actor.SetVisibility(self._seams_visible and self._seams.n_points > 0)
         self._has_mesh = True
+        self._set_draft(True)
         self.render_now()
         self.last_show_ms = (time.perf_counter() - t0) * 1e3
+        self._polish.start()
         self.mesh_shown.emit()
 
     def render_now(self) -> None:
@@ -176,6 +189,28 @@ class Viewport(QWidget):
         self._render_queued = False
         self.renders += 1
         self.plotter.render()
+
+    def _set_draft(self, on: bool) -> None:
+        """Render at DRAFT_SCALE without FXAA (on), or at full resolution with it."""
+        if on == self._draft:
+            return
+        self._draft = on
+        widget = self.plotter.interactor
+        rw = self.plotter.render_window
+        dpr = widget.devicePixelRatioF()
+        s = DRAFT_SCALE if on else 1.0
+        w = max(1, round(widget.width() * dpr * s))
+        h = max(1, round(widget.height() * dpr * s))
+        iren = rw.GetInteractor()
+        if iren is not None:
+            iren.UpdateSize(w, h)
+        else:
+            rw.SetSize(w, h)
+        self.plotter.renderer.SetUseFXAA(not on)
+
+    def _polish_render(self) -> None:
+        self._set_draft(False)
+        self.render_now()
 
     def request_render(self) -> None:
         """Render once on the next event-loop turn, however many changes ask for it."""
@@ -206,6 +241,9 @@ class Viewport(QWidget):
         """Name of the garment panel under widget pixel (x, y) ('' when none)."""
         if self._garment_actor is None or not self._has_mesh:
             return ""
+        if self._draft:
+            self._polish.stop()
+            self._polish_render()  # picking reads full-resolution display coordinates
         ratio = self.plotter.interactor.devicePixelRatioF()
         h = self.plotter.interactor.height()
         self._picker.Pick(x * ratio, (h - y) * ratio, 0, self.plotter.renderer)
@@ -220,6 +258,9 @@ class Viewport(QWidget):
 
     def screen_point(self, point: np.ndarray) -> tuple[int, int]:
         """Widget pixel of a 3D point (cm): where a click lands on it (tests, tools)."""
+        if self._draft:
+            self._polish.stop()
+            self._polish_render()
         ren = self.plotter.renderer
         ren.SetWorldPoint(*np.asarray(point, dtype=float), 1.0)
         ren.WorldToDisplay()
@@ -289,7 +330,9 @@ class Viewport(QWidget):
         self._look_from("back")
 
     def screenshot(self, path: str) -> None:
-        """Save a PNG of the 3D view."""
+        """Save a PNG of the 3D view (at full resolution)."""
+        self._polish.stop()
+        self._polish_render()
         self.plotter.screenshot(str(path))
 
     def close_viewer(self) -> None:

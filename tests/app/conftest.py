@@ -9,7 +9,7 @@ import pytest
 from app.files import DATA_DIR_ENV, EXAMPLES_DIR
 from nsm_core.pattern import load_pattern
 
-from .fakes import FakeDrape, FakeGarmentModel
+from .fakes import FakeDrape, FakeGarmentModel, FakePhysics
 
 TEE = EXAMPLES_DIR / "tee.json"
 TEE_B = EXAMPLES_DIR / "tee_variant.json"
@@ -42,6 +42,7 @@ def make_window(qtbot, qapp):
     def make(path: Path | None = TEE, model_factory=FakeGarmentModel, drape_fn=None,
              wait: bool = True, **kw) -> MainWindow:
         pattern = load_pattern(path) if path is not None else None
+        kw.setdefault("physics_fn", FakePhysics())
         w = MainWindow(pattern, path, model_factory=model_factory,
                        drape_fn=drape_fn or FakeDrape(), **kw)
         windows.append(w)

@@ -170,3 +170,28 @@ class FakeDrape:
             time.sleep(0.01)
         return FakeDrapeResult(box, start + np.array([0.0, -1.0, 0.0]), 0.05,
                                sim_seconds or 1.0)
+
+
+@dataclass
+class FakePhysicsResult:
+    """The fields of physics_path.PhysicsMeshResult the app reads."""
+
+    readout: ReadoutMesh
+    cached: bool = False
+    accepted: bool = True
+
+
+class FakePhysics:
+    """physics_mesh's signature: the whole pattern's flat placement, with progress."""
+
+    def __init__(self):
+        self.calls: list[str] = []
+
+    def __call__(self, pattern, progress=None, cancel=None, **kw):
+        self.calls.append(pattern.name)
+        for k in range(1, 4):
+            if cancel is not None and cancel():
+                raise DrapeCancelled("drape cancelled")
+            if progress is not None:
+                progress(k / 3, f"step {k}")
+        return FakePhysicsResult(readout_from_box(build_box_mesh(pattern, edge_length=EDGE_CM)))

@@ -307,11 +307,18 @@ def test_unencodable_panels_are_greyed_and_named(make_window, qtbot, tmp_path):
     path = tmp_path / "tee_pocket.json"
     save_pattern(p, path)
     w = make_window()
-    mesh = wait_mesh(qtbot, w, lambda: w.open_file(path))
+    shown = []
+    w.session.mesh_changed.connect(shown.append)
+    wait_mesh(qtbot, w, lambda: w.open_file(path), kind="nsm")
     assert w.doc.unsupported == ["pocket"]
     assert "pocket" in w.last_message and "greyed" in w.last_message
-    assert "pocket" not in mesh.panel_names and "front" in mesh.panel_names
+    live = next(r.readout for r in shown if r.kind == "nsm")
+    assert "pocket" not in live.panel_names and "front" in live.panel_names
     assert w.pattern_view._name_tags["pocket"].text().endswith("(not in the live preview)")
+    # The whole garment, pocket included, is draped by the physics path, marked so.
+    qtbot.waitUntil(lambda: w.current_kind == "physics", timeout=30_000)
+    assert "pocket" in w.current_mesh.panel_names
+    assert w.timing_label.text().startswith("Physics")
     # The pocket is still editable in 2D (it is part of the document).
     wait_mesh(qtbot, w, lambda: drag(w, HandleKey("pocket", 2), (2.0, 2.0)))
     assert w.doc.pattern.panels["pocket"].vertices[2] == pytest.approx([14, 16])
