@@ -8,7 +8,9 @@ garment comes out whatever the worker count or the order shards run in.
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import logging
 import time
 import traceback
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -28,6 +30,7 @@ from .shards import (
     write_shard,
 )
 
+logger = logging.getLogger(__name__)
 MAX_SHARDS_PER_TYPE = 400  # a type whose drapes keep failing must not loop forever
 
 
@@ -41,8 +44,17 @@ class BuildPlan:
     seed: int = 0
     workers: int = 2
     edge_length: float = 1.5
-    sim_seconds: float = 2.0
+    sim_seconds: float | None = None  # None: the profile's (v1 2 s, v2 up to 5 s to rest)
     shard_size: int = SHARD_SIZE
+    spaces: list[str] | None = None  # design spaces v2; None: dataset v1's sampler
+    profile: str = "v1"  # drape profile (`drape.profiles`)
+    gpg_root: str | None = None  # Korosteleva template folder, for the gpg space
+    scheduler: str | None = None  # Dask scheduler address; None: a local process pool
+
+    @property
+    def cells(self) -> list[tuple[str, str]]:
+        """(space, type) pairs to fill, each to `per_type` accepted garments."""
+        return [(sp, t) for sp in (self.spaces or ["v1"]) for t in self.types]
 
 
 class _InlinePool:
@@ -74,39 +86,82 @@ def _worker_state() -> dict:
 
         body = load_body(kind="collision")
         _WORKER["body"] = body
+        _WORKER["body_id"] = _body_id(body)
         _WORKER["sdf"] = MeshSignedDistance.from_trimesh(body)
     return _WORKER
 
 
+def _body_id(body) -> dict:
+    import hashlib
+
+    import numpy as np
+
+    h = hashlib.sha1(np.ascontiguousarray(body.vertices, dtype=np.float32).tobytes())
+    return {"name": "nsm_tpose", "kind": "collision", "vertices_sha1": h.hexdigest()[:12]}
+
+
+def garment_seed(seed: int, garment_type: str, index: int, space: str = "v1") -> list[int]:
+    """The generator seed of one garment: v1 [seed, type, index]; v2 adds the space."""
+    from .. import templates
+    from ..templates.space import DESIGN_SPACES
+
+    type_no = templates.TEMPLATE_TYPES.index(garment_type)
+    if space == "v1":
+        return [int(seed), type_no, int(index)]
+    return [int(seed), type_no, 1 + DESIGN_SPACES.index(space), int(index)]
+
+
 def simulate_garment(garment_type: str, index: int, seed: int, edge_length: float,
-                     sim_seconds: float) -> tuple[GarmentRecord, str | None, np.ndarray | None]:
+                     sim_seconds: float | None, space: str = "v1", profile: str = "v1",
+                     gpg_root: str | None = None
+                     ) -> tuple[GarmentRecord, str | None, np.ndarray | None]:
     """Sample, check and drape one garment; never raises (a failure is a rejected record)."""
     from .. import templates
     from ..drape import drape_pattern
+    from ..drape.profiles import drape_settings, needs_self_contact_retry
     from ..errors import UnsupportedPanelError
     from ..panels import slots_of
     from ..pattern.io import pattern_to_dict
 
-    type_no = templates.TEMPLATE_TYPES.index(garment_type)
-    rseed = [int(seed), type_no, int(index)]
-    rec = GarmentRecord(garment_type, int(index), rseed, False, "", edge_length=edge_length)
+    rseed = garment_seed(seed, garment_type, index, space)
+    rec = GarmentRecord(garment_type, int(index), rseed, False, "", edge_length=edge_length,
+                        space=space)
     pattern_json = None
     try:
-        pattern = templates.sample(garment_type, np.random.default_rng(rseed))
+        rng = np.random.default_rng(rseed)
+        if space == "v1":
+            pattern = templates.sample(garment_type, rng)
+        else:
+            from ..templates.space import sample_design
+
+            design = sample_design(space, garment_type, rng, gpg_root=gpg_root)
+            pattern, rec.source = design.pattern, design.source
         pattern.name = rec.id
         pattern_json = json.dumps(pattern_to_dict(pattern))
         slots_of(pattern)
         st = _worker_state()
+        rec.body = st.get("body_id", rec.body)
+        cfg, thresholds = drape_settings(profile, pattern, sim_seconds)
         t0 = time.perf_counter()
-        res = drape_pattern(pattern, body=st["body"], sim_seconds=sim_seconds,
-                            edge_length=edge_length, signed_distance=st["sdf"])
+        res = drape_pattern(pattern, body=st["body"], config=cfg, edge_length=edge_length,
+                            signed_distance=st["sdf"], thresholds=thresholds)
+        first_si = None
+        if profile != "v1" and needs_self_contact_retry(res.quality):
+            first_si = res.quality.figures.get("self_intersections")
+            cfg = dataclasses.replace(cfg, self_collision=True)
+            res = drape_pattern(pattern, body=st["body"], config=cfg, edge_length=edge_length,
+                                signed_distance=st["sdf"], thresholds=thresholds)
         q = res.quality
         rec.n_vertices = res.box.n_vertices
         rec.faces_sha1 = faces_digest(res.box.faces)
         rec.stats = {"wall_s": round(time.perf_counter() - t0, 3),
                      "sim_wall_s": round(res.wall_seconds, 3),
                      "sim_seconds": round(res.sim_seconds, 3), "frames": res.frames,
-                     "settled": bool(res.settled), "exploded": bool(res.exploded)}
+                     "settled": bool(res.settled), "exploded": bool(res.exploded),
+                     "moving_share": round(float(res.moving_share), 4),
+                     "self_contact": bool(cfg.self_collision)}
+        if first_si is not None:
+            rec.stats["first_pass_self_intersections"] = first_si
         if q is not None:
             rec.stats.update({k: (round(float(v), 4) if isinstance(v, (float, np.floating))
                                   else v) for k, v in q.figures.items()})
@@ -127,17 +182,19 @@ def simulate_garment(garment_type: str, index: int, seed: int, edge_length: floa
 
 
 def build_shard(out: str, garment_type: str, k: int, seed: int, edge_length: float,
-                sim_seconds: float, shard_size: int = SHARD_SIZE) -> list[GarmentRecord]:
-    """Drape the garments of shard k of a type and write the shard; returns its records."""
+                sim_seconds: float | None, shard_size: int = SHARD_SIZE, space: str = "v1",
+                profile: str = "v1", gpg_root: str | None = None) -> list[GarmentRecord]:
+    """Drape the garments of shard k of a (space, type) and write the shard; its records."""
     records, patterns, positions = [], {}, {}
     for i in range(k * shard_size, (k + 1) * shard_size):
-        rec, text, pos = simulate_garment(garment_type, i, seed, edge_length, sim_seconds)
+        rec, text, pos = simulate_garment(garment_type, i, seed, edge_length, sim_seconds,
+                                          space, profile, gpg_root)
         records.append(rec)
         if text is not None:
             patterns[i] = text
         if pos is not None:
             positions[i] = pos
-    write_shard(Path(out) / shard_name(garment_type, k), records, patterns, positions)
+    write_shard(Path(out) / shard_name(garment_type, k, space), records, patterns, positions)
     return records
 
 
@@ -147,20 +204,63 @@ def existing_records(out: Path) -> list[GarmentRecord]:
     for f in sorted(out.glob(SHARD_GLOB)):
         try:
             recs.extend(read_meta(f))
-        except Exception as exc:
-            print(f"warning: ignoring {f.name}: {exc}")
+        except (DatasetError, TypeError) as exc:  # unreadable, or records of another schema
+            logger.warning("ignoring %s: %s", f.name, exc)
     return recs
+
+
+def _executor(plan: BuildPlan):
+    """The pool the shards run on: inline (1 worker), local processes, or a Dask cluster."""
+    if plan.scheduler:
+        try:
+            from distributed import Client
+        except ImportError as exc:
+            raise DatasetError("--scheduler needs Dask's distributed package "
+                               "(pip install distributed)") from exc
+        try:
+            client = Client(plan.scheduler, timeout="20s")
+        except OSError as exc:
+            raise DatasetError(f"cannot reach the Dask scheduler {plan.scheduler}: {exc}") from exc
+        return _DaskPool(client)
+    # One worker runs in this process: simpler to debug, and what the tests use.
+    return ProcessPoolExecutor(max_workers=plan.workers) if plan.workers > 1 else _InlinePool()
+
+
+class _DaskPool:
+    """A Dask client as a concurrent.futures executor; closes the client on exit."""
+
+    def __init__(self, client):
+        self.client = client
+        self.executor = client.get_executor(pure=False)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.client.close()
+
+    def submit(self, fn, *args) -> Future:
+        return self.executor.submit(fn, *args)
 
 
 def run_build(plan: BuildPlan, progress=None) -> dict:
     """Build (or continue) the dataset; returns accepted/rejected counts per type.
 
     `progress(accepted_total, target_total, summary: str)` is called after each shard.
+    With `plan.spaces` each (space, type) cell fills to `per_type`; results are keyed
+    "space/type" then. The shards are the same whichever executor runs them.
     """
     plan.out.mkdir(parents=True, exist_ok=True)
-    settings = {"seed": plan.seed, "edge_length": plan.edge_length,
-                "sim_seconds": plan.sim_seconds, "shard_size": plan.shard_size}
+    v2 = plan.spaces is not None
+    sim_seconds = plan.sim_seconds
+    if not v2 and sim_seconds is None:
+        sim_seconds = 2.0
+    settings = {"seed": plan.seed, "edge_length": plan.edge_length, "sim_seconds": sim_seconds,
+                "shard_size": plan.shard_size}
+    if v2:
+        settings["profile"] = plan.profile
     info_path = plan.out / "build.json"
+    old: dict = {}
     if info_path.exists():
         old = json.loads(info_path.read_text())
         clash = {k: (old.get(k), v) for k, v in settings.items() if old.get(k) != v}
@@ -168,21 +268,26 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
             # Mixing settings would make shards that are not the same dataset.
             raise DatasetError(f"{plan.out} was built with other settings: "
                                + ", ".join(f"{k} {a} (now {b})" for k, (a, b) in clash.items()))
-    info_path.write_text(json.dumps({**settings, "per_type": plan.per_type,
-                                     "types": plan.types}, indent=1))
-    accepted = {t: 0 for t in plan.types}
+    cells = plan.cells
+    key = (lambda sp, t: f"{sp}/{t}") if v2 else (lambda sp, t: t)
+    record = {**settings, "per_type": plan.per_type, "types": plan.types}
+    if v2:
+        record["spaces"] = sorted(set(old.get("spaces", [])) | set(plan.spaces or []))
+    info_path.write_text(json.dumps(record, indent=1))
+    accepted = {key(*c): 0 for c in cells}
     rejected: dict[str, int] = {}
-    done_shards: dict[str, set[int]] = {t: set() for t in plan.types}
+    done_shards: dict[str, set[int]] = {key(*c): set() for c in cells}
     for r in existing_records(plan.out):
-        if r.type not in accepted:
+        kk = key(r.space, r.type)
+        if kk not in accepted:
             continue
-        done_shards[r.type].add(r.index // plan.shard_size)
+        done_shards[kk].add(r.index // plan.shard_size)
         if r.accepted:
-            accepted[r.type] += 1
+            accepted[kk] += 1
         else:
-            key = r.reason.split(":")[0]
-            rejected[key] = rejected.get(key, 0) + 1
-    target_total = plan.per_type * len(plan.types)
+            why = r.reason.split(":")[0]
+            rejected[why] = rejected.get(why, 0) + 1
+    target_total = plan.per_type * len(cells)
 
     def done_total() -> int:
         return sum(min(a, plan.per_type) for a in accepted.values())
@@ -193,53 +298,57 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
         return f"accepted {sum(accepted.values())}, rejected {rej}" + (f" ({why})" if why else "")
 
     inflight: dict = {}
-    inflight_count = {t: 0 for t in plan.types}
-    next_k = {t: 0 for t in plan.types}
+    inflight_count = {key(*c): 0 for c in cells}
+    next_k = {key(*c): 0 for c in cells}
+    cell_of = {key(*c): c for c in cells}
 
     def pick():
-        # The type furthest from its target goes next, so every type fills up together.
+        # The cell furthest from its target goes next, so every cell fills up together.
         best, best_share = None, None
-        for t in plan.types:
-            expect = accepted[t] + inflight_count[t] * plan.shard_size * 0.8
+        for kk in accepted:
+            expect = accepted[kk] + inflight_count[kk] * plan.shard_size * 0.8
             if expect >= plan.per_type:
                 continue
-            while next_k[t] in done_shards[t]:
-                next_k[t] += 1
-            if next_k[t] >= MAX_SHARDS_PER_TYPE:
+            while next_k[kk] in done_shards[kk]:
+                next_k[kk] += 1
+            if next_k[kk] >= MAX_SHARDS_PER_TYPE:
                 continue
             share = expect / plan.per_type
             if best is None or share < best_share:
-                best, best_share = t, share
+                best, best_share = kk, share
         return best
 
     if progress:
         progress(done_total(), target_total, summary())
-    # One worker runs in this process: simpler to debug, and what the tests use.
-    pool = ProcessPoolExecutor(max_workers=plan.workers) if plan.workers > 1 else _InlinePool()
-    with pool:
+    n_slots = plan.workers
+    with _executor(plan) as pool:
+        if isinstance(pool, _DaskPool):
+            n_slots = max(1, sum(pool.client.nthreads().values()))
         while True:
-            while len(inflight) < plan.workers:
-                t = pick()
-                if t is None:
+            while len(inflight) < n_slots:
+                kk = pick()
+                if kk is None:
                     break
-                k = next_k[t]
-                done_shards[t].add(k)
+                sp, t = cell_of[kk]
+                k = next_k[kk]
+                done_shards[kk].add(k)
                 fut = pool.submit(build_shard, str(plan.out), t, k, plan.seed,
-                                  plan.edge_length, plan.sim_seconds, plan.shard_size)
-                inflight[fut] = t
-                inflight_count[t] += 1
+                                  plan.edge_length, sim_seconds, plan.shard_size,
+                                  sp, plan.profile if v2 else "v1", plan.gpg_root)
+                inflight[fut] = kk
+                inflight_count[kk] += 1
             if not inflight:
                 break
             finished, _ = wait(inflight, return_when=FIRST_COMPLETED)
             for fut in finished:
-                t = inflight.pop(fut)
-                inflight_count[t] -= 1
+                kk = inflight.pop(fut)
+                inflight_count[kk] -= 1
                 for r in fut.result():
                     if r.accepted:
-                        accepted[t] += 1
+                        accepted[kk] += 1
                     else:
-                        key = r.reason.split(":")[0]
-                        rejected[key] = rejected.get(key, 0) + 1
+                        why = r.reason.split(":")[0]
+                        rejected[why] = rejected.get(why, 0) + 1
             if progress:
                 progress(done_total(), target_total, summary())
     return {"accepted": accepted, "rejected": rejected}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from ..cliopts import parse_types
@@ -21,8 +22,20 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--workers", type=int, default=2)
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--edge-length", type=float, default=1.5, help="box-mesh edge length, cm")
-    b.add_argument("--sim-seconds", type=float, default=2.0)
+    b.add_argument("--sim-seconds", type=float, default=None,
+                   help="simulated seconds (default: the profile's: v1 2 s; v2 up to 5 s, "
+                        "stopping at rest)")
     b.add_argument("--shard-size", type=int, default=10, help="garments per shard file")
+    b.add_argument("--space", default=None,
+                   help="design space v2: own | edits | gpg | all | a comma-separated list "
+                        "(default: dataset v1's sampler)")
+    b.add_argument("--profile", default=None, choices=["v1", "v2"],
+                   help="drape profile (default v2 with --space, else v1)")
+    b.add_argument("--gpg-templates", default=None, metavar="DIR",
+                   help="folder of the Korosteleva parametrised templates (for --space gpg)")
+    b.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run the drapes on this Dask distributed cluster instead of a local "
+                        "process pool (same shards, seeds and resume)")
     b.set_defaults(func=cmd_build)
     i = ds.add_parser("info", help="counts, reject reasons, sim times, size")
     i.add_argument("dir")
@@ -34,19 +47,38 @@ def cmd_build(args: argparse.Namespace) -> int:
     """Run the build with a tqdm bar (ETA, accepted/rejected counts)."""
     from tqdm import tqdm
 
+    from ..errors import NSMError
+    from ..templates.space import resolve_spaces
     from .builder import BuildPlan, run_build
 
+    try:
+        spaces = resolve_spaces(args.space) if args.space else None
+    except NSMError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if spaces and "gpg" in spaces and not args.gpg_templates:
+        print("error: --space gpg needs --gpg-templates DIR (the Korosteleva parametrised "
+              "template folder)", file=sys.stderr)
+        return 2
+    profile = args.profile or ("v2" if spaces else "v1")
     plan = BuildPlan(Path(args.out), parse_types(args.types, "nsm dataset build"),
                      args.per_type, args.seed,
-                     args.workers, args.edge_length, args.sim_seconds, args.shard_size)
-    bar = tqdm(total=plan.per_type * len(plan.types), desc="dataset", unit="garment")
+                     args.workers, args.edge_length, args.sim_seconds, args.shard_size,
+                     spaces=spaces, profile=profile, gpg_root=args.gpg_templates,
+                     scheduler=args.scheduler)
+    bar = tqdm(total=plan.per_type * len(plan.cells), desc="dataset", unit="garment")
 
     def progress(done: int, total: int, summary: str) -> None:
         bar.n = done
         bar.set_postfix_str(summary)
         bar.refresh()
 
-    result = run_build(plan, progress)
+    try:
+        result = run_build(plan, progress)
+    except NSMError as exc:
+        bar.close()
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     bar.close()
     print(json.dumps(result))
     return 0
@@ -71,6 +103,9 @@ def cmd_info(args: argparse.Namespace) -> int:
     print(f"{'type':<26}{'accepted':>9}{'train':>7}{'test':>6}{'rejected':>9}")
     for t, c in info["types"].items():
         print(f"{t:<26}{c['accepted']:>9}{c['train']:>7}{c['test']:>6}{c['rejected']:>9}")
+    if len(info.get("spaces", {})) > 1 or "v1" not in info.get("spaces", {"v1": 0}):
+        print("per design space: " + ", ".join(
+            f"{k} {v['accepted']}/{v['attempted']}" for k, v in info["spaces"].items()))
     if info["reject_reasons"]:
         print("rejected: " + ", ".join(f"{k} {v}" for k, v in info["reject_reasons"].items()))
     s = info["sim_seconds"]

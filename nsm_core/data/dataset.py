@@ -57,23 +57,26 @@ class GarmentDataset:
         recs = []
         for f in sorted(self.root.glob(SHARD_GLOB)):
             recs.extend(read_meta(f))
-        recs.sort(key=lambda r: (r.type, r.index))
-        by_type: dict[str, list[GarmentRecord]] = {}
+        recs.sort(key=lambda r: (r.type, r.space, r.index))
+        # Split per type and design space, so each space has its own held-out garments.
+        by_type: dict[tuple[str, str], list[GarmentRecord]] = {}
         for r in recs:
             if r.accepted:
-                by_type.setdefault(r.type, []).append(r)
+                by_type.setdefault((r.type, r.space), []).append(r)
         for rs in by_type.values():
             n_train = int(np.ceil(TRAIN_SHARE * len(rs))) if len(rs) > 1 else len(rs)
             for i, r in enumerate(rs):
                 r.split = "train" if i < n_train else "test"
         return recs
 
-    def records(self, split: str | None = None, types: list[str] | None = None
-                ) -> list[GarmentRecord]:
-        """Accepted garments, optionally of one split ('train'/'test') and some types."""
+    def records(self, split: str | None = None, types: list[str] | None = None,
+                spaces: list[str] | None = None) -> list[GarmentRecord]:
+        """Accepted garments, optionally of one split ('train'/'test'), some types and some
+        design spaces ('v1', 'own', 'edits', 'gpg')."""
         return [r for r in self.all_records if r.accepted
                 and (split is None or r.split == split)
-                and (types is None or r.type in types)]
+                and (types is None or r.type in types)
+                and (spaces is None or r.space in spaces)]
 
     def load(self, record: GarmentRecord, with_box: bool = True) -> Garment:
         """Pattern, positions and (rebuilt, checked) box mesh of an accepted garment."""
@@ -96,6 +99,15 @@ class GarmentDataset:
         recs = self.all_records
         types: dict[str, dict] = {}
         reasons: dict[str, int] = {}
+        spaces: dict[str, dict] = {}
+        for r in recs:
+            sp = spaces.setdefault(r.space, {"attempted": 0, "accepted": 0, "types": {}})
+            sp["attempted"] += 1
+            st = sp["types"].setdefault(r.type, {"attempted": 0, "accepted": 0})
+            st["attempted"] += 1
+            if r.accepted:
+                sp["accepted"] += 1
+                st["accepted"] += 1
         for r in recs:
             t = types.setdefault(r.type, {"attempted": 0, "accepted": 0, "train": 0, "test": 0,
                                           "rejected": 0})
@@ -121,6 +133,8 @@ class GarmentDataset:
                          "train": sum(r.split == "train" for r in acc),
                          "test": sum(r.split == "test" for r in acc)},
             "types": dict(sorted(types.items())),
+            "spaces": {k: {**v, "types": dict(sorted(v["types"].items()))}
+                       for k, v in sorted(spaces.items())},
             "reject_reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
             "sim_seconds": {"median": pct(sim, 50), "p95": pct(sim, 95)},
             "vertices": {"median": pct(nv, 50), "min": int(nv.min()) if len(nv) else None,

@@ -37,18 +37,31 @@ class GarmentRecord:
     n_vertices: int = 0
     faces_sha1: str = ""
     edge_length: float = 1.5
+    # Design space v2: which space made the design ("v1" for dataset v1's sampler) and how
+    # (parameters, template, editor moves), and which body it was draped on.
+    space: str = "v1"
+    source: dict[str, Any] = field(default_factory=dict)
+    body: dict[str, Any] = field(default_factory=lambda: dict(V1_BODY))
     shard: str = ""
     split: str = ""
 
     @property
     def id(self) -> str:
-        """Stable garment id, e.g. 'tee_00042'."""
-        return f"{self.type}_{self.index:05d}"
+        """Stable garment id, e.g. 'tee_00042' (v1) or 'own_tee_00042' (design space v2)."""
+        if self.space == "v1":
+            return f"{self.type}_{self.index:05d}"
+        return f"{self.space}_{self.type}_{self.index:05d}"
 
 
-def shard_name(garment_type: str, k: int) -> str:
-    """File name of shard k of a type."""
-    return f"shard_{garment_type}_{k:04d}.npz"
+V1_BODY: dict[str, Any] = {"name": "nsm_tpose", "kind": "collision"}
+"""The body of every v1 record (v1 shards did not say; there was only this one)."""
+
+
+def shard_name(garment_type: str, k: int, space: str = "v1") -> str:
+    """File name of shard k of a type (and, in design space v2, of a space)."""
+    if space == "v1":
+        return f"shard_{garment_type}_{k:04d}.npz"
+    return f"shard_{space}_{garment_type}_{k:04d}.npz"
 
 
 def faces_digest(faces: np.ndarray) -> str:

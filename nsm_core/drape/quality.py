@@ -21,6 +21,14 @@ class QualityThresholds:
     max_stretch_p99: float = 1.4  # p99 of edge length / 2D rest length
     max_seam_gap: float = 1.0  # cm, p99 of how much seam edges exceed their rest length
     max_displacement: float = 150.0  # cm any vertex may travel before we call it exploded
+    max_self_intersections: int | None = None  # crossing triangle pairs; None: not counted
+    require_settled: bool = False  # reject a drape still moving at the end of its time
+
+
+V2_THRESHOLDS = QualityThresholds(max_stretch_p99=1.3, max_self_intersections=20,
+                                  require_settled=True)
+"""Dataset v2's acceptance rules (docs/dataset.md): at rest, stretch p99 ≤ 1.3, at most 20
+crossing triangle pairs, and v1's rules for sliding, seams, penetration and explosions."""
 
 
 @dataclass
@@ -62,9 +70,11 @@ def seam_gap(box: BoxMesh, positions: np.ndarray, q: float = 99.0) -> float:
 
 def check_drape(box: BoxMesh, positions: np.ndarray, reference: np.ndarray | None = None,
                 signed_distance: SignedDistance | None = None,
-                thresholds: QualityThresholds | None = None) -> QualityReport:
+                thresholds: QualityThresholds | None = None,
+                settled: bool | None = None) -> QualityReport:
     """Filter a drape: positions (N, 3) cm vs `reference` (N, 3) cm (start, default the
-    box placement), body `signed_distance(points (N, 3) cm) → (N,) cm` (< 0 inside)."""
+    box placement), body `signed_distance(points (N, 3) cm) → (N,) cm` (< 0 inside);
+    `settled` whether the simulation came to rest (checked when the thresholds say so)."""
     th = thresholds or QualityThresholds()
     pos = np.asarray(positions, dtype=np.float64)
     ref = box.vertices if reference is None else np.asarray(reference, dtype=np.float64)
@@ -91,7 +101,17 @@ def check_drape(box: BoxMesh, positions: np.ndarray, reference: np.ndarray | Non
         fig["penetrating_share"] = float(np.mean(d < -th.penetration_depth))
         fig["min_signed_distance_cm"] = float(d.min())
 
+    if th.max_self_intersections is not None:
+        from .selfcheck import self_intersections
+
+        fig["self_intersections"] = float(self_intersections(pos, box.faces))
+
     reasons = []
+    if th.require_settled and settled is False:
+        reasons.append("not at rest: still moving at the end of the simulated time")
+    if fig.get("self_intersections", 0.0) > (th.max_self_intersections or 0):
+        reasons.append(f"self-intersecting: {fig['self_intersections']:.0f} crossing triangle "
+                       f"pairs (> {th.max_self_intersections})")
     if disp > th.max_displacement:
         reasons.append(f"exploded: a vertex moved {disp:.0f} cm (> {th.max_displacement:g})")
     if fig["stretch_p99"] > th.max_stretch_p99:

@@ -294,5 +294,6 @@ def drape_pattern(pattern: SewingPattern, body=None, init_mesh=None,
                       signed_distance=sdf)
     if check:
         result.quality = check_drape(box, result.positions, reference=result.initial,
-                                     signed_distance=sdf, thresholds=thresholds)
+                                     signed_distance=sdf, thresholds=thresholds,
+                                     settled=result.settled)
     return result

@@ -38,8 +38,8 @@ TEMPLATE_TYPES: tuple[str, ...] = BASE_TYPES + UNSEEN_TYPES
 MIN_PANEL_THICKNESS = 1.5  # cm: 2·area/perimeter below this counts as a sliver
 _RANGE_SLACK = 1e-9
 
-__all__ = ["TEMPLATE_TYPES", "BASE_TYPES", "UNSEEN_TYPES", "TemplateError", "param_space",
-           "param_doc", "build", "default_pattern", "sample", "rejection_reason",
+__all__ = ["SPACES", "TEMPLATE_TYPES", "BASE_TYPES", "UNSEEN_TYPES", "TemplateError", "param_space",
+           "param_doc", "build", "default_pattern", "sample", "rejection_reason", "sliver_reason",
            "MIN_PANEL_THICKNESS", "TYPE_SETS", "resolve_types"]
 
 
@@ -67,9 +67,20 @@ def _type(garment_type: str):
                             + ", ".join(TEMPLATE_TYPES)) from None
 
 
-def param_space(garment_type: str) -> dict[str, tuple[float, float, float]]:
-    """Parameters of a type: name → (lo, hi, default); lengths in cm, ratios unitless."""
-    return dict(_type(garment_type).params)
+SPACES: tuple[str, ...] = ("v1", "own")
+"""Parameter ranges of our own families: "v1" (dataset v1's) and "own" (design space v2)."""
+
+
+def param_space(garment_type: str, space: str = "v1") -> dict[str, tuple[float, float, float]]:
+    """Parameters of a type: name → (lo, hi, default); lengths in cm, ratios unitless.
+
+    `space` "v1" gives dataset v1's ranges, "own" the widened v2 ranges (a superset).
+    """
+    gt = _type(garment_type)
+    if space not in SPACES:
+        raise TemplateError(f"unknown parameter space '{space}'; choose from "
+                            + ", ".join(SPACES))
+    return dict(gt.params if space == "v1" else gt.wide)
 
 
 def param_doc(name: str) -> str:
@@ -78,7 +89,7 @@ def param_doc(name: str) -> str:
 
 
 def _resolve(garment_type: str, params: Mapping[str, float] | None) -> dict[str, float]:
-    space = _type(garment_type).params
+    space = _type(garment_type).wide
     params = dict(params or {})
     unknown = sorted(set(params) - set(space))
     if unknown:
@@ -114,7 +125,7 @@ def build(garment_type: str, params: Mapping[str, float] | None = None) -> Sewin
         name=_name(garment_type, values),
         panels={pc.panel.name: pc.panel for pc in pieces},
         stitches=stitch_all(by_name, seams),
-        parameters={k: {"value": v, "range": [gt.params[k][0], gt.params[k][1]]}
+        parameters={k: {"value": v, "range": [gt.wide[k][0], gt.wide[k][1]]}
                     for k, v in values.items()},
         parameter_order=list(values),
         properties={"template": garment_type, "body_frame": "nsm_tpose_cm_yup_zfront"},
@@ -135,6 +146,11 @@ def rejection_reason(pattern: SewingPattern) -> str | None:
         return f"error: {errors[0]}"
     if warnings:
         return f"warning: {warnings[0]}"
+    return sliver_reason(pattern)
+
+
+def sliver_reason(pattern: SewingPattern) -> str | None:
+    """Which panel is a sliver (2·area/perimeter < MIN_PANEL_THICKNESS), or None."""
     for panel in pattern.panels.values():
         outline = panel_outline(panel, 16)
         per = float(np.linalg.norm(np.diff(np.vstack([outline, outline[:1]]), axis=0),
@@ -145,16 +161,17 @@ def rejection_reason(pattern: SewingPattern) -> str | None:
     return None
 
 
-def sample(garment_type: str, rng: np.random.Generator, max_tries: int = 50) -> SewingPattern:
-    """A random valid design: parameters drawn uniformly in their ranges from `rng`.
+def sample(garment_type: str, rng: np.random.Generator, max_tries: int = 50,
+           space: str = "v1") -> SewingPattern:
+    """A random valid design: parameters drawn uniformly in their `space`'s ranges from `rng`.
 
     Invalid draws (any validation error or warning, a sliver panel) are redrawn up to
     `max_tries` times; the result is deterministic for a given generator state.
     """
-    gt = _type(garment_type)
+    ranges = param_space(garment_type, space)
     last = ""
     for _ in range(max_tries):
-        values = {k: float(rng.uniform(lo, hi)) for k, (lo, hi, _) in gt.params.items()}
+        values = {k: float(rng.uniform(lo, hi)) for k, (lo, hi, _) in ranges.items()}
         try:
             pattern = build(garment_type, values)
         except (PatternError, ValueError, ArithmeticError) as exc:

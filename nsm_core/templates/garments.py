@@ -53,6 +53,59 @@ LEGS: dict[str, Range] = {"hip_girth": (102.0, 120.0, 108.0), "crotch_drop": (1.
                           "front_crotch": (3.0, 8.0, 5.0), "back_crotch": (7.0, 14.0, 10.0)}
 PANTS: dict[str, Range] = {"waist_girth": (74.0, 90.0, 82.0), **LEGS}
 
+# ---- the widened ("own", design space v2) ranges ---------------------------------------
+# What designers make rather than what v1 sampled: crop to knee-length tops, sleeves from cap
+# to past the wrist, mini to floor-length skirts, flare towards a full circle, skinny to
+# wide-bell legs, deep V / scoop / boat necklines. Defaults stay v1's. Skirt waists stay
+# close to the body's (68.2 cm) so that the skirt hangs from the waist instead of sliding
+# to the hips, which is what v1's "slid down" rejects were.
+WIDE: dict[str, tuple[float, float]] = {
+    "chest_width": (44.0, 68.0),
+    "neck_width": (12.0, 32.0),
+    "front_neck_depth": (1.0, 28.0),
+    "back_neck_depth": (0.5, 12.0),
+    "shoulder_width": (32.0, 48.0),
+    "shoulder_slope": (2.0, 8.0),
+    "armhole_depth": (14.0, 26.0),
+    "armhole_curve": (0.05, 0.45),
+    "opening": (0.5, 16.0),
+    "sleeve_length": (4.0, 62.0),
+    "cuff_ratio": (0.5, 1.7),
+    "sleeve_angle": (0.0, 30.0),
+    "hood_height": (28.0, 46.0),
+    "hood_depth": (1.0, 16.0),
+    "hood_top": (4.0, 20.0),
+    "bodice_length": (32.0, 44.0),
+    "waist_width": (34.0, 52.0),
+    "waistband_width": (2.5, 12.0),
+    "waist_girth": (72.0, 94.0),
+    "hip_girth": (100.0, 130.0),
+    "flare": (1.0, 4.0),
+    "crotch_drop": (0.5, 12.0),
+    "inseam": (4.0, 74.0),
+    "leg_width": (12.0, 56.0),
+    "front_crotch": (2.5, 9.0),
+    "back_crotch": (6.0, 16.0),
+}
+# Per-type overrides where one parameter name means different garments.
+WIDE_BY_TYPE: dict[str, dict[str, tuple[float, float]]] = {
+    "top": {"length": (35.0, 100.0), "hem_ratio": (0.8, 1.8)},
+    "jacket": {"length": (40.0, 110.0), "hem_ratio": (0.85, 1.7)},
+    "skirt": {"skirt_length": (25.0, 100.0), "waist_girth": (69.0, 78.0)},
+    "dress": {"skirt_length": (25.0, 95.0), "flare": (1.0, 3.5)},
+}
+
+
+def widen(params: dict[str, Range], family: str) -> dict[str, Range]:
+    """The v2 ranges of a parameter space: v1's widened (never narrowed), defaults kept."""
+    over = {**WIDE, **WIDE_BY_TYPE.get(family, {})}
+    out = {}
+    for k, (lo, hi, d) in params.items():
+        wlo, whi = over.get(k, (lo, hi))
+        out[k] = (min(lo, wlo), max(hi, whi), d)
+    return out
+
+
 PARAM_DOCS: dict[str, str] = {
     "chest_width": "front (and back) panel width at the armpit line, cm",
     "neck_width": "distance between the two neck points, cm",
@@ -366,8 +419,9 @@ class GarmentType:
     """One template type: its parameter space and its builder."""
 
     name: str
-    params: dict[str, Range]
+    params: dict[str, Range]  # v1 ranges (what dataset v1 sampled)
     build: Callable[[dict], Built]
+    wide: dict[str, Range]  # v2 ranges ("own" space): a superset of `params`
 
 
 def _types() -> dict[str, GarmentType]:
@@ -395,7 +449,21 @@ def _types() -> dict[str, GarmentType]:
         "wb_jumpsuit_sleeveless": (_merge(NECK_ARM, BODICE_WB, LEGS), _jumpsuit(False, True)),
         "skirt_waistband": (_merge(SKIRT, WAISTBAND), _skirt_waistband),
     }
-    return {k: GarmentType(k, dict(sorted(v[0].items())), v[1]) for k, v in defs.items()}
+    return {k: GarmentType(k, dict(sorted(v[0].items())), v[1],
+                           dict(sorted(widen(v[0], _family(k)).items())))
+            for k, v in defs.items()}
+
+
+def _family(garment_type: str) -> str:
+    if garment_type.startswith("jacket"):
+        return "jacket"
+    if garment_type.startswith("tee"):
+        return "top"
+    if garment_type.startswith("skirt"):
+        return "skirt"
+    if "dress" in garment_type:
+        return "dress"
+    return "other"
 
 
 GARMENT_TYPES: dict[str, GarmentType] = _types()

@@ -13,7 +13,7 @@ from nsm_core.data.shards import GarmentRecord, decode_positions, encode_positio
 from .patterns import two_squares
 
 
-def _fake_simulate(garment_type, index, seed, edge_length, sim_seconds):
+def _fake_simulate(garment_type, index, seed, edge_length, sim_seconds, *_space_profile_root):
     """A stand-in drape: garment 3 of every type is rejected, the rest accepted."""
     rec = GarmentRecord(garment_type, index, [seed, 0, index], index % 4 != 3,
                         "ok" if index % 4 != 3 else "slid down: top edge dropped 20 cm",

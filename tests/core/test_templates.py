@@ -134,10 +134,11 @@ def test_first_draws_mostly_valid():
     assert bad <= 0.05 * n
 
 
-def test_extreme_corners_valid():
+@pytest.mark.parametrize("space_name", ["v1", "own"])
+def test_extreme_corners_valid(space_name):
     """All-low and all-high parameter corners still build valid garments."""
     for t in T.TEMPLATE_TYPES:
-        space = T.param_space(t)
+        space = T.param_space(t, space_name)
         for pick in (0, 1):
             p = T.build(t, {k: v[pick] for k, v in space.items()})
             assert T.rejection_reason(p) is None, (t, pick, T.rejection_reason(p))
@@ -234,10 +235,12 @@ def test_param_spaces_well_formed():
 def test_param_ranges_honoured_and_recorded():
     for p in _samples(38, seed=5):
         space = T.param_space(p.garment_type)
+        wide = T.param_space(p.garment_type, "own")
         assert set(p.parameters) == set(space) and p.parameter_order == list(space)
         for name, rec in p.parameters.items():
             lo, hi, _ = space[name]
-            assert rec["range"] == [lo, hi]
+            # The pattern records the type's whole (v2) range; v1 draws stay in v1's.
+            assert rec["range"] == [wide[name][0], wide[name][1]]
             assert lo <= rec["value"] <= hi
 
 
@@ -248,8 +251,10 @@ def test_build_fills_defaults_and_checks_input():
     assert p.parameters["length"]["value"] == space["length"][2]
     with pytest.raises(T.TemplateError):
         T.build("tee", {"no_such_param": 1.0})
+    wide = T.param_space("tee", "own")
+    assert T.build("tee", {"sleeve_length": wide["sleeve_length"][1]})  # v2 reaches further
     with pytest.raises(T.TemplateError):
-        T.build("tee", {"sleeve_length": space["sleeve_length"][1] + 10})
+        T.build("tee", {"sleeve_length": wide["sleeve_length"][1] + 10})
     with pytest.raises(T.TemplateError):
         T.build("kimono")
     with pytest.raises(T.TemplateError):
