@@ -153,14 +153,14 @@ def cmd_validate(args: argparse.Namespace) -> int:
         from .io import load_notes
 
         errors, warnings = find_problems(pattern)
-        warnings = [*load_notes(pattern), *warnings]
+        notes = [*load_notes(pattern), *map(str, warnings)]
         for e in errors:
             print(f"{f}: error: {e}")
-        for w in warnings:
+        for w in notes:
             print(f"{f}: warning: {w}")
         if errors:
             bad += 1
-        elif not warnings:
+        elif not notes:
             print(f"{f}: ok")
     return 1 if bad else 0
 
@@ -175,7 +175,7 @@ def pattern_info(pattern) -> dict:
     from .placement import normalise_placement
 
     errors, warnings = find_problems(pattern)
-    warnings = [*load_notes(pattern), *warnings]
+    notes = [*load_notes(pattern), *map(str, warnings)]
     reg = load_registry()
     match = match_slots(pattern, reg) if not errors else None
     roles = panel_roles(pattern) if not errors else {}
@@ -208,7 +208,7 @@ def pattern_info(pattern) -> dict:
         "stitches": [[{"panel": s.a.panel, "edge": s.a.edge},
                       {"panel": s.b.panel, "edge": s.b.edge}] for s in pattern.stitches],
         "errors": [str(e) for e in errors],
-        "warnings": [str(w) for w in warnings],
+        "warnings": notes,
     }
     try:
         info["placement"] = normalise_placement(pattern)[1].to_json() if not errors else None
@@ -225,13 +225,13 @@ def pattern_info(pattern) -> dict:
         info["merged"] = {k: v for k, v in match.merged.items() if len(v) > 1}
         info["unsupported_panels"] = []
     else:
-        exc = match.error() if match is not None else UnsupportedPanelError(
+        err = match.error() if match is not None else UnsupportedPanelError(
             list(pattern.panels), "the pattern has errors")
         info["registry_type"] = None
         info["slots"] = {}
         info["groups"] = []
-        info["unsupported_panels"] = exc.panels
-        info["unsupported_reason"] = str(exc)
+        info["unsupported_panels"] = err.panels
+        info["unsupported_reason"] = str(err)
         info["parts_without_slot"] = list(match.parts) if match is not None else []
         info["physics"] = True
     return info
