@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -80,11 +81,11 @@ def cmd_export(args: argparse.Namespace) -> int:
             bar.close()
     export_mesh(result.readout, out)
     physics = isinstance(result, PhysicsMeshResult)
-    info = {"out": str(out), "vertices": len(result.readout.mesh.vertices),
+    info: dict[str, Any] = {"out": str(out), "vertices": len(result.readout.mesh.vertices),
             "faces": len(result.readout.mesh.faces),
             "source": "physics" if physics else "model",
             **{k: round(v, 2) for k, v in result.timings.items()}}
-    if physics:
+    if isinstance(result, PhysicsMeshResult):
         info.update({"physics_reason": result.reason, "cached": result.cached,
                      "drape_accepted": result.accepted,
                      "drape_quality": result.quality_reason or None,

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import PatternError, PatternFormatError
 from ..fileio import atomic_write_text
-from .model import Edge, EdgeRef, Panel, SewingPattern, Stitch
+from .model import Edge, EdgeKind, EdgeRef, Panel, SewingPattern, Stitch
 
 _NUM = (int, float)
 
@@ -47,7 +47,7 @@ def _int(x: Any, what: str, panel: str | None = None, edge: int | None = None) -
     return x
 
 
-def _read_curvature(c: Any, scale: float, panel: str, ei: int) -> tuple[str, tuple]:
+def _read_curvature(c: Any, scale: float, panel: str, ei: int) -> tuple[EdgeKind, tuple]:
     if c is None:
         return "straight", ()
     if isinstance(c, (list, tuple)):  # GPG: one relative quadratic control point

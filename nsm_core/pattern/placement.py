@@ -8,7 +8,7 @@ a template-frame skirt would fall from wherever the file put it. The correction 
 rigid move per pattern, from the panels' roles (`slots.roles`) and the body's landmarks:
 the torso's top (the side-neck point) goes where our templates put it, or, for a garment
 worn below the waist, its waistline to the body's waist; x is centred on the body and z
-half way between the planes where our templates lay front and back panels at that height.
+half way between the body's front-most and back-most sections over the garment's height.
 Deterministic and O(vertices): the dataset sampler calls it per sample.
 """
 
@@ -75,12 +75,19 @@ def _up_axis(pattern: SewingPattern, placed: dict[str, np.ndarray], roles) -> st
     return "z" if flat > 0.9 and span[2] > span[1] else "y"
 
 
-def _depth_centre(y_lo: float, y_hi: float) -> float:
-    """z (cm) half way between where our templates lay a front and a back panel spanning
-    heights [y_lo, y_hi] (clear of the body's profile there)."""
-    from ..templates.body_frame import back_plane, front_plane
+_SECTIONS = ("chest", "waist", "hip", "lower_torso_max")
 
-    return (front_plane(y_lo, y_hi) + back_plane(y_lo, y_hi)) / 2
+
+def _depth_centre(landmarks: dict, y_lo: float, y_hi: float) -> float:
+    """z (cm) half way between the body's front-most and back-most sections over heights
+    [y_lo, y_hi]: where our templates' front and back panels, each laid a clearance off
+    those extremes, have their middle (the torso is not centred on z = 0)."""
+    rows = [landmarks[s] for s in _SECTIONS if s in landmarks]
+    inside = [r for r in rows if y_lo - 1.0 <= float(r["height"]) <= y_hi + 1.0]
+    rows = inside or sorted(rows, key=lambda r: abs(float(r["height"]) - y_hi))[:1]
+    if not rows:
+        return 0.0
+    return (max(float(r["front_z"]) for r in rows) + min(float(r["back_z"]) for r in rows)) / 2
 
 
 def normalise_placement(pattern: SewingPattern, landmarks: dict | None = None
@@ -126,7 +133,7 @@ def normalise_placement(pattern: SewingPattern, landmarks: dict | None = None
                                         up, (0.0, 0.0, 0.0), "none", None, None, tuple(notes))
     core = np.concatenate([placed[n] for n in names])
     body_x = float(landmarks.get("joints", {}).get("root", [0.0])[0])
-    body_z = _depth_centre(float(core[:, 1].min()) + to - frm, to)
+    body_z = _depth_centre(landmarks, float(core[:, 1].min()) + to - frm, to)
     shift = np.array([body_x - (core[:, 0].min() + core[:, 0].max()) / 2, to - frm,
                       body_z - (core[:, 2].min() + core[:, 2].max()) / 2])
     shift[np.abs(shift) < TOLERANCE_CM] = 0.0
@@ -137,5 +144,6 @@ def normalise_placement(pattern: SewingPattern, landmarks: dict | None = None
                      f"{'side-neck point' if anchor == 'side_neck' else 'waistline'} "
                      f"{frm:.1f} → {to:.1f} cm")
     return out, PlacementCorrection(src.get("units_in_meter"), bool(src.get("units_inferred")),
-                                    up, tuple(float(v) for v in shift), anchor, frm, to,
+                                    up, (float(shift[0]), float(shift[1]), float(shift[2])),
+                                    anchor, frm, to,
                                     tuple(notes))

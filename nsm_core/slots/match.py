@@ -144,7 +144,8 @@ def _vertex_penalties(panel: Panel) -> np.ndarray:
     for i in range(n):
         a, b = heads[i - 1], heads[i]
         t_in, t_out = a[-1] - a[-2], b[1] - b[0]
-        cos = float(t_in @ t_out) / max(np.linalg.norm(t_in) * np.linalg.norm(t_out), 1e-12)
+        norm = float(np.linalg.norm(t_in) * np.linalg.norm(t_out))
+        cos = float(t_in @ t_out) / max(norm, 1e-12)
         if np.arccos(np.clip(cos, -1.0, 1.0)) < _SMOOTH_TURN:
             pen[i] += _SMOOTH_PENALTY
     v = [panel.vertices[e.start] for e in panel.edges]
@@ -445,18 +446,18 @@ def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatc
         name = slot_name[slot]
         if len(origin) == 2:
             seam = _centre_stitch(pattern, *origin)
-            got = _merge(pattern, origin[0], origin[1], seam, name) if seam else None
-            if got is None:
+            joined = _merge(pattern, origin[0], origin[1], seam, name) if seam else None
+            if seam is None or joined is None:
                 refuse(roles[origin[0]].role, origin, f"the halves {origin[0]} and {origin[1]} "
                        "are not sewn flat along a centre seam")
                 continue
-            panel, em, halves = got
+            cand_panel, em, halves = joined
             dropped.add(pattern.stitches.index(seam))
             out._halves[name] = halves
             out.merged[name] = list(origin)
         else:
             src = pattern.panels[origin[0]]
-            panel = Panel(name, src.vertices.copy(), [e.copy() for e in src.edges],
+            cand_panel = Panel(name, src.vertices.copy(), [e.copy() for e in src.edges],
                           src.translation.copy(), src.rotation.copy(), src.label)
             em = {EdgeRef(origin[0], i): i for i in range(len(src.edges))}
             out.merged[name] = list(origin)
@@ -464,9 +465,9 @@ def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatc
         ref_pts = _frame_2d(ref, place_points(ref, ref.vertices[list(ids)]))
         ref_box = _frame_2d(ref, place_points(ref, panel_outline(ref, 8)))
         ref_sense = np.sign(signed_area(ref_box))
-        cand_box = _frame_2d(ref, place_points(panel, panel_outline(panel, 8)))
+        cand_box = _frame_2d(ref, place_points(cand_panel, panel_outline(cand_panel, 8)))
         if np.sign(signed_area(cand_box)) != ref_sense:
-            panel = _mirror_local(panel)
+            cand_panel = _mirror_local(cand_panel)
             if name in out._halves:
                 ma, mb, p0, nrm = out._halves[name]
                 flip = np.diag([-1.0, 1.0])
@@ -474,15 +475,16 @@ def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatc
                                      flip @ p0, flip @ nrm)
             else:
                 out._halves[name] = ((np.diag([-1.0, 1.0]), np.zeros(2)),)
-        starts = [e.start for e in panel.edges]
-        cand = _frame_2d(ref, place_points(panel, panel.vertices[starts]))
+        starts = [e.start for e in cand_panel.edges]
+        cand = _frame_2d(ref, place_points(cand_panel, cand_panel.vertices[starts]))
         if name in corners:  # same loops as the last fit: an edit moved points, not corners
             picked, misfit = corners[name], 0.0
         else:
             # Normalised by the corners' own boxes: a curved hem or waist bulges past them.
-            picks, misfit = _fit_turned(cand, cand, ref_pts, ref_pts, _vertex_penalties(panel))
+            pen = _vertex_penalties(cand_panel)
+            picks, misfit = _fit_turned(cand, cand, ref_pts, ref_pts, pen)
             picked = [starts[i] for i in picks]
-        renum = _renumber(panel, picked, ids) if len(starts) >= len(ids) else None
+        renum = _renumber(cand_panel, picked, ids) if len(starts) >= len(ids) else None
         if misfit <= MAX_CORNER_MISFIT and renum is not None:
             corners[name] = picked
         if misfit > MAX_CORNER_MISFIT or renum is None:
@@ -492,8 +494,8 @@ def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatc
         panels[name] = renum
         for old, new in em.items():
             emap[old] = EdgeRef(name, new)
-        for n in origin:
-            out.slots[n] = slot
+        for o in origin:
+            out.slots[o] = slot
     if out.parts:
         out.slots = {}
         return out
