@@ -107,6 +107,10 @@ class PhysicsMeshResult(MeshResult):
     figures: dict[str, float] = field(default_factory=dict)
 
 
+class _PhysicsError(NSMError):
+    """The drape ran but produced no usable garment."""
+
+
 def pattern_digest(pattern: SewingPattern, edge_length: float) -> str:
     """Cache key of a drape: the pattern's file form, the mesh density, the set-up version."""
     from .pattern.io import pattern_to_dict
@@ -138,7 +142,6 @@ def physics_mesh(pattern: SewingPattern, *, progress=None, cancel=None,
     `default_cache_dir()`; `edge_length` cm is the cloth mesh density (2 cm: a few
     seconds per garment on one core). Raises PatternError for an invalid pattern and
     DrapeError when the solver cannot run it."""
-    from .drape.boxmesh import build_box_mesh
     from .drape.sim import DrapeConfig, drape_pattern
     from .pattern.validate import validate
 
@@ -170,7 +173,7 @@ def physics_mesh(pattern: SewingPattern, *, progress=None, cancel=None,
         cfg.sim_seconds = float(sim_seconds)
     res = drape_pattern(placed, config=cfg, edge_length=edge_length, progress=progress,
                         cancel=cancel)
-    box = res.box if res.box is not None else build_box_mesh(placed, edge_length=edge_length)
+    box = res.box
     if not np.isfinite(res.positions).all():
         raise _PhysicsError("the cloth simulation exploded (non-finite positions)")
     q = res.quality
@@ -198,28 +201,6 @@ def physics_mesh(pattern: SewingPattern, *, progress=None, cancel=None,
                              np.zeros(0, np.float32), "physics", correction=correction,
                              cached=False, digest=key, accepted=accepted,
                              quality_reason=qreason, reason=reason, figures=figures)
-
-
-class _PhysicsError(NSMError):
-    """The drape ran but produced no usable garment."""
-
-
-def physics_reason(pattern: SewingPattern, model=None) -> str | None:
-    """Why `pattern` needs the physics path, or None when the live model shows it: no
-    slot layout (the parts without a slot), or — given `model` — an implausible mesh."""
-    from .slots import match_slots
-
-    match = match_slots(pattern)
-    if not match.encodable:
-        return "no NSM slot layout: " + "; ".join(match.parts)
-    if model is None:
-        return None
-    got = model.mesh(pattern)
-    p = plausibility(got.readout.mesh)
-    if not p.shape_ok:
-        return "the live model's mesh is not a plausible garment (" + p.describe() + \
-            "): the pattern is far outside the model's training space"
-    return None
 
 
 def garment_mesh(pattern: SewingPattern, model, *, physics: str = "auto", progress=None,
@@ -260,4 +241,4 @@ def garment_mesh(pattern: SewingPattern, model, *, physics: str = "auto", progre
 
 
 __all__ = ["PHYSICS_VERSION", "Plausibility", "PhysicsMeshResult", "default_cache_dir",
-           "garment_mesh", "pattern_digest", "physics_mesh", "physics_reason", "plausibility"]
+           "garment_mesh", "pattern_digest", "physics_mesh", "plausibility"]
