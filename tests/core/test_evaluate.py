@@ -159,7 +159,14 @@ def test_cli_json_contract(tiny_model, dataset_split, tmp_path, capsys):
     assert set(report["readout"]) == {"pattern", "pca", "oracle@32"}
     assert set(report["readout"]["pattern"]) == {"seam_median", "seam_p95", "seam_raw_median",
                                                  "seam_raw_p95", "nan_vertices",
-                                                 "uv_present", "readout_ms_median"}
+                                                 "uv_present", "readout_ms_median",
+                                                 "body_contact", "body_contact_raw",
+                                                 "body_contact_max", "body_contact_raw_max",
+                                                 "max_edge_ratio", "max_edge_ratio_max",
+                                                 "max_edge_over_4"}
+    # the readout's safety net: nothing left inside the body
+    assert report["readout"]["pattern"]["body_contact_max"] == 0.0
+    assert report["readout"]["pattern"]["max_edge_ratio"] > 1.0
     g = report["garments"][0]
     assert set(g) >= {"id", "type", "category", "unseen", "mask_iou", "pattern", "pca",
                       "oracle@32", "error"}
