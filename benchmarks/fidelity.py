@@ -9,8 +9,9 @@ and meshed by the shipped model. Per edit:
 - **tracking**: NSM displacement of the edited region ÷ the physics displacement — the
   region's points (the moved pattern vertices and the midpoints of the edges they end)
   are located on each mesh by panel and 2D pattern position, before and after the edit;
-  the ratio is the NSM mean displacement projected on the physics one (negative: the
-  wrong way), None when physics moves the region < 1 cm;
+  the ratio is Σ NSM move · physics move ÷ Σ |physics move|² over the points (the NSM
+  moves projected on the physics ones; negative: the wrong way), None when physics moves
+  the region < 1 cm (root mean square);
 - **p95** distance, cm, from the edited drape's surface to the edited NSM mesh;
 - **inside**: share of NSM vertices inside the body (and `inside_raw`, before the
   readout's safety net pushed them out);
@@ -266,18 +267,21 @@ def measure(edit: Edit, before: tuple, after: tuple, nsm_before, nsm_after) -> d
     """One edit's row (module docstring)."""
     box0, pos0 = before
     box1, pos1 = after
-    phys = np.mean([_box_point(box1, pos1, pn, b) - _box_point(box0, pos0, pn, a)
-                    for pn, a, b in edit.region], axis=0)
-    nsm = np.mean([_nsm_point(nsm_after, pn, b) - _nsm_point(nsm_before, pn, a)
-                   for pn, a, b in edit.region], axis=0)
-    size = float(np.linalg.norm(phys))
-    tracking = float(nsm @ phys / size ** 2) if size >= MIN_PHYSICS_MOVE_CM else None
+    phys = np.array([_box_point(box1, pos1, pn, b) - _box_point(box0, pos0, pn, a)
+                     for pn, a, b in edit.region])
+    nsm = np.array([_nsm_point(nsm_after, pn, b) - _nsm_point(nsm_before, pn, a)
+                    for pn, a, b in edit.region])
+    # Per point, then pooled: a symmetric edit moves the two sides opposite ways, so a
+    # mean vector would cancel out.
+    size = float(np.sqrt(np.mean(np.einsum("ij,ij->i", phys, phys))))
+    tracking = (float(np.einsum("ij,ij->", nsm, phys) / np.einsum("ij,ij->", phys, phys))
+                if size >= MIN_PHYSICS_MOVE_CM else None)
     gt = box1.to_trimesh(pos1)
     mesh = nsm_after.mesh
     dist = metrics.surface_distances(gt, mesh, P95_SAMPLES)
     nv = len(mesh.vertices)
     return {"tracking": tracking, "physics_move_cm": size,
-            "nsm_move_cm": float(np.linalg.norm(nsm)),
+            "nsm_move_cm": float(np.sqrt(np.mean(np.einsum("ij,ij->i", nsm, nsm)))),
             "p95_cm": float(np.percentile(dist, 95)),
             "inside": metrics.inside_share(mesh),
             "inside_raw": (nsm_after.safety.inside_before / nv) if nsm_after.safety else None,
