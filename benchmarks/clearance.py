@@ -93,6 +93,10 @@ def run(limit: int, types: list[str] | None, repeats: int, crossings: bool) -> d
                                                         default=0))
     summary["chamfer_worse"] = int(sum(r["safe"]["chamfer"] > r["raw"]["chamfer"] + 1e-4
                                        for r in rows))
+    if crossings and rows:
+        added = [r["safe"]["self_crossing"] - r["raw"]["self_crossing"] for r in rows]
+        summary["crossing_added_garments"] = int(sum(a > 0 for a in added))
+        summary["crossing_added_max"] = int(max(added))
     summary["push_ms_median"] = float(np.median([r["push_ms"] for r in rows])) if rows else None
     summary["push_ms_max"] = float(max((r["push_ms"] for r in rows), default=0))
     summary["net_ms_median"] = float(np.median([r["net_ms"] for r in rows])) if rows else None
@@ -118,6 +122,9 @@ def main(argv: list[str] | None = None) -> int:
     for k in s["raw"]:
         print(f"  {k:<20s} {s['raw'][k]:8.4f} → {s['safe'][k]:8.4f}")
     print(f"  Chamfer worse on {s['chamfer_worse']} garment(s)")
+    if "crossing_added_max" in s:
+        print(f"  self-crossing edges added by the net on {s['crossing_added_garments']} "
+              f"garment(s), at most {s['crossing_added_max']}")
     print(f"  push_clear: median {s['push_ms_median']:.2f} ms, max {s['push_ms_max']:.2f} ms CPU "
           f"per mesh; whole net median {s['net_ms_median']:.2f} ms")
     return 0
