@@ -3,8 +3,9 @@
 The real simulator runs in a long-lived child process (`DrapeServer`): the GUI process
 keeps only a waiting thread, so no solver step or set-up stage holds its GIL, and the
 body and its signed distance are built once per session. Progress is determinate from
-the first second: the set-up stages (body, panel mesh, collision field) count as the
-first 15 %, the simulated time as the next 80 %, the quality check as the rest. Cancel
+the first second: the set-up stages (body, collision field, panel mesh) count as the first
+15 %, the solver's set-up (seconds without a report) creeps through the next 20 %, the
+simulated time takes 60 %, the quality check the rest. Cancel
 asks the child to stop at its next frame and, if it has not answered within
 `CANCEL_GRACE_S`, ends the child (the next drape starts a fresh one).
 
@@ -33,7 +34,9 @@ from nsm_core.readout import ReadoutMesh
 REFINE_SECONDS = 1.0  # simulated seconds for "Drape with physics" from the NSM mesh
 SCRATCH_SECONDS = 2.0  # simulated seconds for "Simulate from scratch"
 CANCEL_GRACE_S = 0.6  # after this, a cancel that the solver has not honoured ends the child
-SETUP_SHARE, SIM_SHARE = 0.15, 0.80  # progress: set-up stages, then the simulated time
+SETUP_SHARE, SOLVER_SHARE, SIM_SHARE = 0.15, 0.20, 0.60  # progress: set-up, solver set-up,
+# then the simulated time (the quality check is the last 5 %)
+SOLVER_TAU_S = 3.0  # the solver set-up's progress creeps towards its share with this pace
 
 
 @dataclass
@@ -44,12 +47,53 @@ class DrapeOutcome:
     info: dict[str, Any] = field(default_factory=dict)
 
 
+class _Reporter:
+    """Progress from the child: monotonic, and creeping while the solver sets up (it
+    reports nothing for seconds), so the bar moves from the first second on."""
+
+    def __init__(self, conn):
+        self.conn = conn
+        self.sent = 0.0
+        self.lock = threading.Lock()
+        self.creep_from: float | None = None
+
+    def send(self, fraction: float, message: str) -> None:
+        with self.lock:
+            self.creep_from = None
+            if fraction >= self.sent:
+                self.sent = fraction
+                self.conn.send(("progress", fraction, message))
+
+    def creep(self) -> None:
+        """From now until the next report, advance through the solver set-up share."""
+        with self.lock:
+            self.creep_from = time.monotonic()
+
+    def tick(self) -> None:
+        with self.lock:
+            if self.creep_from is None:
+                return
+            t = time.monotonic() - self.creep_from
+            f = SETUP_SHARE + SOLVER_SHARE * (1.0 - float(np.exp(-t / SOLVER_TAU_S)))
+            if f > self.sent + 1e-3:
+                self.sent = f
+                self.conn.send(("progress", f, "setting up the solver"))
+
+
 def _child_main(conn, cancel_flag) -> None:
     """The drape server: body and collision field once, then one request at a time."""
     from nsm_core.body import load_body
     from nsm_core.drape import drape_pattern
     from nsm_core.drape.sdf import MeshSignedDistance
 
+    rep = _Reporter(conn)
+
+    def ticker() -> None:
+        while True:
+            time.sleep(0.25)
+            rep.tick()
+
+    threading.Thread(target=ticker, daemon=True).start()
     body = sdf = None
     while True:
         try:
@@ -59,30 +103,35 @@ def _child_main(conn, cancel_flag) -> None:
         if req is None:
             return
         kind, pattern, init, seconds = req
+        rep.sent = 0.0
 
-        def progress(f: float, m: str, _c=conn) -> None:
-            _c.send(("progress", SETUP_SHARE + SIM_SHARE * float(f), str(m)))
+        def progress(f: float, m: str) -> None:
+            rep.send(SETUP_SHARE + SOLVER_SHARE + SIM_SHARE * float(f), str(m))
 
         try:
             if kind == "physics":  # the physics path: a pattern the model cannot show
                 from nsm_core.physics_path import physics_mesh
 
-                conn.send(("progress", 0.02, "placing the pieces on the body"))
+                rep.send(0.02, "placing the pieces on the body")
+                rep.creep()
                 res = physics_mesh(pattern, progress=progress, cancel=cancel_flag.is_set)
+                rep.send(1.0, "done")
                 conn.send(("physics", res.readout, {
                     "cached": res.cached, "accepted": res.accepted,
                     "quality_reason": res.quality_reason,
                     "total_ms": float(res.timings.get("total_ms", 0.0))}))
                 continue
             if body is None:
-                conn.send(("progress", 0.02, "loading the body"))
+                rep.send(0.02, "loading the body")
                 body = load_body(kind="collision")
-                conn.send(("progress", 0.08, "building the collision field"))
+                rep.send(0.08, "building the collision field")
                 sdf = MeshSignedDistance.from_trimesh(body)
-            conn.send(("progress", SETUP_SHARE, "meshing the panels"))
+            rep.send(SETUP_SHARE, "meshing the panels")
+            rep.creep()
             res = drape_pattern(pattern, body=body, init_mesh=init, sim_seconds=seconds,
                                 signed_distance=sdf, progress=progress,
                                 cancel=cancel_flag.is_set)
+            rep.send(1.0, "quality checked")
             q = res.quality
             conn.send(("done", np.asarray(res.positions), float(res.wall_seconds),
                        float(res.sim_seconds), None if q is None else bool(q)))
