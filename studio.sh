@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # NSM Studio set-up and launch. `./studio.sh` installs and opens the app;
-# `./studio.sh test` installs and runs the whole test suite (under Xvfb when there is no display).
+# `./studio.sh test` installs and runs the whole test suite (under Xvfb when there is no display);
+# `./studio.sh lint` installs and runs the import contracts, ruff and mypy.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")"
 
@@ -25,12 +26,13 @@ apt_install() {
 setup_python() {
   [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
   local stamp="$VENV/.setup-stamp" want
-  want=$(cat pyproject.toml | sha256sum | cut -d' ' -f1)
+  want=$(cat pyproject.toml setup.py constraints.txt | sha256sum | cut -d' ' -f1)
   if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
     "$VENV/bin/python" -m pip install -q --upgrade pip
     # torch is pinned to 2.13.0 (a CPU build); installing it first keeps pip from pulling a CUDA one.
-    "$VENV/bin/python" -m pip install -q "torch==2.13.0"
-    "$VENV/bin/python" -m pip install -q -e ".[test]"
+    "$VENV/bin/python" -m pip install -q -c constraints.txt "torch==2.13.0"
+    # constraints.txt holds the exact versions we test with; pyproject.toml the ranges.
+    "$VENV/bin/python" -m pip install -q -c constraints.txt -e ".[test]"
     echo "$want" > "$stamp"
   fi
 }
@@ -50,6 +52,14 @@ case "${1:-run}" in
     [ $rc -eq 5 ] && echo "no tests were collected" >&2
     exit $rc
     ;;
+  lint)
+    # What CI checks before the tests: import contracts, ruff, mypy (config in pyproject.toml).
+    shift || true
+    setup_python
+    "$VENV/bin/lint-imports"
+    "$VENV/bin/ruff" check .
+    "$VENV/bin/mypy"
+    ;;
   run)
     shift || true
     apt_install $X_LIBS
@@ -62,7 +72,7 @@ case "${1:-run}" in
     echo "open demo/tee_0000.svg to see the sampled pattern"
     ;;
   *)
-    echo "usage: ./studio.sh [run|test] [args...]" >&2
+    echo "usage: ./studio.sh [run|test|lint] [args...]" >&2
     exit 2
     ;;
 esac

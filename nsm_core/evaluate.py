@@ -26,6 +26,7 @@ pants. Category rows and "All" cover the base types; "unseen" covers `UNSEEN_TYP
 from __future__ import annotations
 
 import json
+import logging
 import math
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -41,6 +42,8 @@ from .readout import ReadoutMesh, readout
 from .templates import BASE_TYPES, TEMPLATE_TYPES, UNSEEN_TYPES
 
 CATEGORIES: tuple[str, ...] = ("t-shirt", "jacket", "dress", "skirt", "jumpsuit", "pants")
+logger = logging.getLogger(__name__)
+
 ALL_ROW = "All"
 UNSEEN_ROW = "unseen"
 MASK_SOURCES: tuple[str, ...] = ("pattern", "pca")
@@ -414,13 +417,14 @@ def run_ablation(data: str | Path, out: str | Path, epochs: int = 3, res: int = 
                  batch: int = 8, lr: float = 1e-3, seed: int = 0, threads: int | None = 1,
                  max_steps: int | None = None, split: str = "test",
                  types: Sequence[str] | None = None, limit: int | None = None,
-                 progress: bool = True, log: Callable[[str], None] = print) -> dict:
+                 progress: bool = True, log: Callable[[str], None] | None = None) -> dict:
     """Train the four loss settings briefly into `out/<row>` (skipping finished ones, and
     resuming interrupted ones) and evaluate each; returns {"rows": {label: report}, ...}."""
     from .data import GarmentDataset
     from .model import train as train_mod
     from .pipeline import GarmentModel
 
+    log = log or logger.info
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     dataset = GarmentDataset(data)

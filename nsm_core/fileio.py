@@ -48,3 +48,13 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     """Write UTF-8 text atomically."""
     with atomic_open(path, "w", encoding="utf-8") as f:
         f.write(text)
+
+
+@contextmanager
+def open_npz(path: str | os.PathLike) -> Iterator:
+    """`np.load` of an .npz archive that closes the file even when the archive is damaged
+    (np.load leaves it open when the zip directory is unreadable)."""
+    import numpy as np
+
+    with Path(path).open("rb") as f, np.load(f, allow_pickle=False) as z:
+        yield z

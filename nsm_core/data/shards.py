@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import DatasetError
-from ..fileio import atomic_open
+from ..fileio import atomic_open, open_npz
 
 SHARD_SIZE = 10
 POS_SCALE = 20.0  # int16 steps per cm: 0.05 cm resolution, ±1638 cm range
@@ -102,9 +103,9 @@ def write_shard(path: Path, records: list[GarmentRecord], patterns: dict[int, st
 def read_meta(path: Path) -> list[GarmentRecord]:
     """The records of one shard (metadata only)."""
     try:
-        with np.load(path) as z:
+        with open_npz(path) as z:
             meta = json.loads(z["meta"].tobytes().decode())
-    except (OSError, ValueError, KeyError, EOFError) as exc:
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         raise DatasetError(f"{path}: unreadable shard ({exc})") from None
     out = []
     for d in meta:
@@ -117,7 +118,7 @@ def read_meta(path: Path) -> list[GarmentRecord]:
 def read_arrays(path: Path, index: int) -> tuple[str, np.ndarray | None]:
     """(pattern JSON text, draped positions (N, 3) float32 cm or None) of one garment."""
     try:
-        with np.load(path) as z:
+        with open_npz(path) as z:
             text = z[f"pattern_{index}"].tobytes().decode()
             pos = decode_positions(z[f"pos_{index}"]) if f"pos_{index}" in z.files else None
     except (OSError, ValueError, KeyError) as exc:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import EncodingError, ModelFileError
-from ..fileio import atomic_write_bytes
+from ..fileio import atomic_write_bytes, open_npz
 from ..panels import Registry, load_registry
 from ..pattern.model import SewingPattern
 from ..uv.frames import SlotFrame, load_frames
@@ -283,7 +283,7 @@ class PCAEncoder:
         if not path.is_file():
             raise ModelFileError(path, "no such encoder file")
         try:
-            with np.load(path, allow_pickle=False) as z:
+            with open_npz(path) as z:
                 arrays = {k: z[k] for k in z.files}
         except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             raise ModelFileError(path, f"truncated or not an encoder .npz ({exc})") from None

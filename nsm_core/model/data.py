@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from ..fileio import atomic_open
+from ..fileio import atomic_open, open_npz
 from ..panels import Registry, load_registry, slots_of
 from ..pattern.geometry import panel_outline, sample_edge
 from ..pattern.io import pattern_from_dict, pattern_to_dict
@@ -117,7 +117,7 @@ def bake_item(garment, res: int, frames: dict[str, SlotFrame], k: int = STITCH_S
 def _read_cache(path: Path, digest: str) -> dict[str, np.ndarray] | None:
     """The arrays of a cache file, or None when missing, unreadable or baked otherwise."""
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with open_npz(path) as z:
             d = {k: z[k] for k in z.files}
         if int(d["version"]) != CACHE_VERSION or d["frames"].tobytes().decode() != digest:
             return None
@@ -177,7 +177,7 @@ class MapDataset(Dataset):
         """The pattern of item i (from the cache, reading only that entry)."""
         text = None
         try:
-            with np.load(self.path(i), allow_pickle=False) as z:
+            with open_npz(self.path(i)) as z:
                 if (int(z["version"]) == CACHE_VERSION
                         and z["frames"].tobytes().decode() == self.digest):
                     text = z["pattern"].tobytes().decode()

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import os
 import time
@@ -29,6 +30,8 @@ from ..errors import ModelFileError
 from ..fileio import atomic_write_text
 from .checkpoint import VERSION, load_weights, read_model_file, save_atomic
 from .loop import Epochs, cosine_lr, epoch_generator, run_epochs, run_pass
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass
@@ -214,7 +217,8 @@ def fit(model: nn.Module, *, run: Path, fmt: str, net_config: dict, train_config
         fixed: Iterable[str], encoder_sha1: str, h: int,
         train_batches: Callable[[int, torch.Generator], Iterator],
         test_batches: Callable[[], Iterator], n_train: int, epochs: int, lr: float,
-        seed: int, resume: bool = True, progress: bool = True, log=print) -> list[dict]:
+        seed: int, resume: bool = True, progress: bool = True,
+        log: Callable[[str], None] | None = None) -> list[dict]:
     """Train `model` (Adam, cosine schedule) for `epochs` in total, resuming from
     RUN/checkpoint.pt when there is one made with the same `fixed` settings. After every
     epoch: RUN/checkpoint.pt, RUN/model.pt (format `fmt`) and RUN/log.csv. Returns the
@@ -244,7 +248,7 @@ def fit(model: nn.Module, *, run: Path, fmt: str, net_config: dict, train_config
                                  ) from None
         history = list(ck.get("history", []))
         start = int(ck["epoch"]) + 1
-        log(f"resuming {run} after epoch {start}")
+        (log or logger.info)(f"resuming {run} after epoch {start}")
     def save(epoch: int, history: list[dict]) -> None:
         save_atomic({"format": ck_fmt, "version": VERSION, "epoch": epoch,
                      "model": model.state_dict(), "optimizer": opt.state_dict(),
@@ -319,7 +323,7 @@ def predict(model: nn.Module, x: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
 
 
 def train_net(cfg: NetTrainConfig, kind: NetKind, make_set: Callable, progress: bool = True,
-              log=print) -> dict:
+              log: Callable[[str], None] | None = None) -> dict:
     """The common run of `nsm train-image` / `nsm train-pointnet`: γ targets from the NSM
     encoder, `make_set(dataset, records, encoder, split)` for the train and test splits of
     `cfg.types` (objects with train_batches(batch, gen, max_steps), test_batches(batch),
@@ -343,7 +347,7 @@ def train_net(cfg: NetTrainConfig, kind: NetKind, make_set: Callable, progress: 
         raise ValueError(f"{cfg.data}: no training garments of types {cfg.types}"
                          + (f" ({len(missing)} left out for want of inputs)" if missing
                             else ""))
-    log(f"{len(train_set)} train / {len(test_set)} test garments read in "
+    (log or logger.info)(f"{len(train_set)} train / {len(test_set)} test garments read in "
         f"{time.perf_counter() - t0:.0f} s" + (f"; {len(missing)} left out for want of "
                                                f"inputs" if missing else ""))
     torch.manual_seed(cfg.seed)

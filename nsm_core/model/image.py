@@ -22,7 +22,7 @@ import torch
 from torch import nn
 
 from ..errors import ModelFileError
-from ..fileio import atomic_open
+from ..fileio import atomic_open, open_npz
 from .heads import (
     EmbeddingHeads,
     NetConfig,
@@ -58,7 +58,7 @@ def write_render(path: Path, rgba: np.ndarray) -> None:
 def read_render(path: Path) -> np.ndarray:
     """(V, S, S, 4) uint8 views of one garment; ModelFileError when unreadable."""
     try:
-        with np.load(path) as z:
+        with open_npz(path) as z:
             if int(z["version"]) != RENDER_VERSION:
                 raise ModelFileError(path, f"render version {int(z['version'])}, this code "
                                            f"reads {RENDER_VERSION}")
@@ -262,7 +262,7 @@ IMAGE = NetKind(IMAGE_FORMAT, ImageNet, ImageNetConfig, ("res", "seed", "types",
                 "res")
 
 
-def train_image(cfg: ImageTrainConfig, progress: bool = True, log=print) -> dict:
+def train_image(cfg: ImageTrainConfig, progress: bool = True, log=None) -> dict:
     """Train (or resume) E and H on the rendered training split (see `heads.train_net`)."""
     from ..data import GarmentDataset
 

@@ -21,7 +21,7 @@ import trimesh
 from torch import nn
 
 from ..camera import FOCAL
-from ..fileio import atomic_open
+from ..fileio import atomic_open, open_npz
 from .heads import (
     EmbeddingHeads,
     NetConfig,
@@ -95,7 +95,7 @@ class PointSet:
         stored: dict[str, np.ndarray] = {}
         if cache is not None and cache.is_file():
             try:
-                with np.load(cache) as z:
+                with open_npz(cache) as z:
                     stored = {k: z[k] for k in z.files}
             except (OSError, ValueError, EOFError, zipfile.BadZipFile):
                 stored = {}
@@ -156,7 +156,7 @@ POINTNET = NetKind(POINTNET_FORMAT, PointNet, PointNetConfig,
                    ("points", "seed", "types", "limit"), "points")
 
 
-def train_pointnet(cfg: PointNetTrainConfig, progress: bool = True, log=print) -> dict:
+def train_pointnet(cfg: PointNetTrainConfig, progress: bool = True, log=None) -> dict:
     """Train (or resume) the PointNet on (draped mesh, γ) pairs (see `heads.train_net`);
     the point pools are cached in RUN/points_<split>.npz."""
     return train_net(cfg, POINTNET, lambda data, records, encoder, split: PointSet(

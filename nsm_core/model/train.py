@@ -13,10 +13,11 @@ generator seeded (seed, e), so a resumed run sees the same batches as an unbroke
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -43,6 +44,8 @@ from .data import MapDataset, collate_garments, frames_from_patterns
 from .decoder import Decoder, DecoderConfig
 from .loop import Epochs, cosine_lr, epoch_generator, run_epochs, run_pass
 from .losses import LossWeights, nsm_losses
+
+logger = logging.getLogger(__name__)
 
 TERMS = ("total", "rec", "inn", "int", "nor")
 # Settings that must not change when a run resumes (they change what is learnt).
@@ -202,10 +205,14 @@ def _load_checkpoint(path: Path, cfg: TrainConfig) -> dict:
     return ck
 
 
-def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
-    """Run (or resume) a training run; returns {"epochs", "history", "run"}."""
+def train(cfg: TrainConfig, progress: bool = True,
+          log: Callable[[str], None] | None = None) -> dict:
+    """Run (or resume) a training run; returns {"epochs", "history", "run"}. Progress lines
+    go to `log` (default: this module's logger, INFO)."""
 
     from ..data import GarmentDataset
+
+    say = log or logger.info
 
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
@@ -231,7 +238,7 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
     t0 = time.perf_counter()
     baked = ds_train.build_cache(progress) + ds_test.build_cache(progress)
     if baked:
-        log(f"baked {baked} garments at {cfg.res}² in {time.perf_counter() - t0:.0f} s")
+        say(f"baked {baked} garments at {cfg.res}² in {time.perf_counter() - t0:.0f} s")
 
     enc_path = run / "encoder.npz"
     if ck is not None and enc_path.is_file():
@@ -259,7 +266,7 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
         if model.config.to_dict() != dcfg.to_dict():
             raise ModelFileError(cfg.init, f"its decoder ({model.config.to_dict()}) is not the "
                                            f"one this run trains ({dcfg.to_dict()})")
-        log(f"starting from the weights of {cfg.init}")
+        say(f"starting from the weights of {cfg.init}")
     else:
         model = Decoder(dcfg)
         mean, scale = ds_train.normalisation()
@@ -276,7 +283,7 @@ def train(cfg: TrainConfig, progress: bool = True, log=print) -> dict:
             g["lr"] = cfg.lr
         history = list(ck.get("history", []))
         start = int(ck["epoch"]) + 1
-        log(f"resuming {run} after epoch {start}")
+        say(f"resuming {run} after epoch {start}")
 
     def save(epoch: int, history: list[dict]) -> None:
         save_atomic({"format": CHECKPOINT_FORMAT, "version": VERSION, "epoch": epoch,

@@ -11,7 +11,6 @@ from ..cliopts import parse_types
 from ..errors import NSMError, PatternError, UnsupportedPanelError
 from .geometry import edge_length
 from .io import load_pattern, save_pattern
-from .svg import save_svg
 from .validate import find_problems
 
 
@@ -103,6 +102,8 @@ def cmd_sample(args: argparse.Namespace) -> int:
                     path = out / f"{pattern.name}.json"
                     save_pattern(pattern, path)
                     if not args.no_svg:
+                        from .svg import save_svg  # (its xml import costs `validate` 0.1 s)
+
                         save_svg(pattern, path.with_suffix(".svg"))
                     written.append(path)
                     bar.update()

@@ -12,14 +12,14 @@ from nsm_core.pattern.validate import validate
 from nsm_core.pipeline import GarmentModel
 from nsm_core.reconstruct import Reconstructor
 
-from ..core.recon_fixtures import fake_views, models_without, tiny_dataset, tiny_models  # noqa: F401
+from ..plugins.recon import fake_views, models_without
 from .conftest import MESH_TIMEOUT_MS, TEE, settle
 
 pytestmark = pytest.mark.gui
 
 
 @pytest.fixture
-def nsm_window(make_window, tiny_models):  # noqa: F811
+def nsm_window(make_window, tiny_models):
     def make(folder=tiny_models):
         return make_window(model_factory=lambda: GarmentModel.from_run(folder, threads=1),
                            reconstructor_factory=lambda m: Reconstructor(model=m,
@@ -55,7 +55,7 @@ def test_import_photo_opens_the_prediction_undoably(nsm_window, qtbot, tmp_path)
 
 
 def test_import_3d_garment_shows_the_error_against_it(nsm_window, qtbot, tmp_path,
-                                                     tiny_dataset):  # noqa: F811
+                                                     tiny_dataset):
     w = nsm_window()
     g = tiny_dataset.load(tiny_dataset.records()[0])
     obj = tmp_path / "scan.obj"
@@ -67,7 +67,7 @@ def test_import_3d_garment_shows_the_error_against_it(nsm_window, qtbot, tmp_pat
     assert w.doc.undo_stack.count() == 1 and "Import 3D garment" in w.doc.undo_stack.text(0)
 
 
-def test_failed_imports_keep_the_garment(nsm_window, qtbot, tmp_path, tiny_models):  # noqa: F811
+def test_failed_imports_keep_the_garment(nsm_window, qtbot, tmp_path, tiny_models):
     w = nsm_window()
     before = w.doc.pattern
     bad = tmp_path / "broken.png"

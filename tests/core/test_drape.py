@@ -177,7 +177,7 @@ def test_box_mesh_is_deterministic():
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
 
 
-@pytest.mark.skipif(not REFERENCE_SKIRT.is_file(), reason="reference pattern not present")
+@pytest.mark.reference
 def test_reference_skirt_pairs_start_with_end():
     from nsm_core.pattern.io import load_pattern
 

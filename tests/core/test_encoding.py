@@ -25,10 +25,10 @@ from nsm_core.pattern.geometry import panel_outline, signed_area
 from nsm_core.uv import pattern_masks
 from nsm_core.uv.frames import fit_frames, is_mirrored, panel_points_in_frame
 
-from ..conftest import reference_files
+from ..plugins.reference import reference_files
 
 REFS = reference_files()
-needs_refs = pytest.mark.skipif(not REFS, reason="../shared/reference is not present")
+needs_refs = pytest.mark.reference  # fails on CI when ../shared is missing
 
 
 def _jitter(pattern, rng):

@@ -117,6 +117,7 @@ def test_kill_during_save_leaves_the_old_file_intact(tmp_path):
     time.sleep(0.3)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    proc.stdout.close()
     text = path.read_text()
     loaded = load_pattern(path)  # whole and valid: the old tee or a complete jumpsuit
     assert text == before or set(loaded.panels) == set(BASES["jumpsuit"].panels)

@@ -33,7 +33,7 @@ from nsm_core.model.image import (
 )
 from nsm_core.pipeline import MODEL_DIR
 
-from .recon_fixtures import TYPES, fake_views, tiny_dataset  # noqa: F401 (fixture)
+from ..plugins.recon import TYPES, fake_views
 
 torch.set_num_threads(1)
 
@@ -96,7 +96,7 @@ def test_networks_e_and_h_shapes_and_losses():
     assert t["l1"].item() == pytest.approx(0.5) and t["bce"].item() < 1e-6
 
 
-def test_train_image_resumes_like_an_unbroken_run(tiny_dataset, tmp_path):  # noqa: F811
+def test_train_image_resumes_like_an_unbroken_run(tiny_dataset, tmp_path):
     root = str(tiny_dataset.root)
     kw = dict(data=root, res=64, batch=4, lr=1e-3, types=TYPES, threads=1)
     full = train_image(ImageTrainConfig(out=str(tmp_path / "a"), epochs=2, **kw),
@@ -113,7 +113,8 @@ def test_train_image_resumes_like_an_unbroken_run(tiny_dataset, tmp_path):  # no
     b = load_image_net(tmp_path / "b" / "model.pt", sha)
     for k, v in a.state_dict().items():
         assert torch.allclose(v.float(), b.state_dict()[k].float(), atol=1e-6), k
-    rows = list(csv.DictReader(open(tmp_path / "b" / "log.csv")))
+    with (tmp_path / "b" / "log.csv").open() as f:
+        rows = list(csv.DictReader(f))
     assert [r["epoch"] for r in rows] == ["0", "1"] and "test_presence_acc" in rows[0]
     obj = torch.load(tmp_path / "a" / "model.pt", weights_only=True)
     assert obj["format"] == IMAGE_FORMAT and obj["encoder_sha1"] == sha
@@ -143,7 +144,7 @@ def test_image_model_files_fail_clearly(tmp_path):
         load_image_net(tmp_path / "f.pt")
 
 
-def test_missing_renders_tell_the_command(tmp_path, tiny_dataset, capsys):  # noqa: F811
+def test_missing_renders_tell_the_command(tmp_path, tiny_dataset, capsys):
     from nsm_core.data import GarmentDataset
 
     (tmp_path / "d").mkdir()

@@ -66,7 +66,8 @@ def test_a_pass_weights_batches_by_size_and_trains_only_with_an_optimiser():
 def test_log_writes_nan_as_an_empty_cell(tmp_path):
     write_log([{"epoch": 0, "seconds": 1.0, "lr": 0.1, "train_total": 2.0,
                 "test_total": math.nan}], tmp_path / "log.csv", ("total",))
-    rows = list(csv.DictReader((tmp_path / "log.csv").open()))
+    with (tmp_path / "log.csv").open() as f:
+        rows = list(csv.DictReader(f))
     assert rows == [{"epoch": "0", "seconds": "1.0", "lr": "0.1", "train_total": "2.0",
                      "test_total": ""}]
 

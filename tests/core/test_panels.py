@@ -10,7 +10,7 @@ from nsm_core.panels import groups_of, load_registry, match_type, slots_of
 from nsm_core.pattern import load_pattern, sample_edge
 from nsm_core.pattern.geometry import signed_area
 
-from ..conftest import reference_files
+from ..plugins.reference import reference_files, reference_params
 from .patterns import two_squares
 
 
@@ -33,7 +33,7 @@ def test_registry_counts_and_consistency():
             assert set(reg.groups[g]) <= set(slots), (t, g)
 
 
-@pytest.mark.parametrize("path", reference_files(), ids=lambda p: f"{p.parent.name}/{p.name}")
+@pytest.mark.parametrize("path", reference_params(), ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_reference_files_map_to_slots(path):
     p = load_pattern(path)
     assert match_type(p) is not None

@@ -21,7 +21,7 @@ from nsm_core.pattern import (
     validate,
 )
 
-from ..conftest import reference_files
+from ..plugins.reference import reference_params
 from .patterns import curvy_panel, two_squares
 
 
@@ -46,7 +46,7 @@ def assert_same_pattern(a: SewingPattern, b: SewingPattern, atol: float = 1e-6) 
            [(s.a, s.b, s.right_wrong) for s in b.stitches]
 
 
-@pytest.mark.parametrize("path", reference_files(), ids=lambda p: f"{p.parent.name}/{p.name}")
+@pytest.mark.parametrize("path", reference_params(), ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_reference_files_load_validate_and_round_trip(path, tmp_path):
     p = load_pattern(path)
     validate(p)

@@ -22,7 +22,7 @@ from nsm_core.model.pointnet import (
 )
 from nsm_core.pipeline import MODEL_DIR
 
-from .recon_fixtures import TYPES, tiny_dataset  # noqa: F401 (fixture)
+from ..plugins.recon import TYPES
 
 torch.set_num_threads(1)
 
@@ -49,7 +49,7 @@ def test_pointnet_ignores_point_order_and_count():
     assert a[0].shape == (1, 120) and a[1].shape == (1, 10)
 
 
-def test_train_pointnet_checkpoints_resumes_and_caches_points(tiny_dataset, tmp_path):  # noqa: F811
+def test_train_pointnet_checkpoints_resumes_and_caches_points(tiny_dataset, tmp_path):
     kw = dict(data=str(tiny_dataset.root), out=str(tmp_path / "run"), points=256, batch=4,
               types=TYPES, threads=1)
     out = train_pointnet(PointNetTrainConfig(epochs=1, **kw), progress=False,

@@ -27,7 +27,7 @@ from nsm_core.reconstruct import (
     write_output,
 )
 
-from .recon_fixtures import TYPES, fake_views, models_without, tiny_dataset, tiny_models  # noqa: F401
+from ..plugins.recon import TYPES, fake_views, models_without
 
 torch.set_num_threads(1)
 
@@ -40,7 +40,7 @@ def encoder():
 
 
 @pytest.fixture(scope="module")
-def rc(tiny_models):  # noqa: F811
+def rc(tiny_models):
     return Reconstructor(folder=tiny_models, threads=1)
 
 
@@ -94,7 +94,7 @@ def test_image_reconstruction_writes_a_valid_pattern_and_a_mesh(rc, tmp_path):
 
 
 def test_mesh_reconstruction_scores_against_the_input_and_aligns_other_frames(
-        rc, tiny_dataset):  # noqa: F811
+        rc, tiny_dataset):
     g = tiny_dataset.load(tiny_dataset.records()[0])
     gt = g.box.to_trimesh(g.positions)
     rec = rc.from_mesh(gt, align=True)
@@ -113,7 +113,7 @@ def test_mesh_reconstruction_scores_against_the_input_and_aligns_other_frames(
     assert abs(hi[1] - phi[1]) < 1.0 and abs((lo[0] + hi[0]) - (plo[0] + phi[0])) < 2.0
 
 
-def test_bad_inputs_and_missing_models_fail_clearly(rc, tiny_models, tmp_path):  # noqa: F811
+def test_bad_inputs_and_missing_models_fail_clearly(rc, tiny_models, tmp_path):
     (tmp_path / "bad.png").write_bytes(b"not a png")
     with pytest.raises(InputFileError, match="not a readable image"):
         rc.from_file(tmp_path / "bad.png")
@@ -130,7 +130,7 @@ def test_bad_inputs_and_missing_models_fail_clearly(rc, tiny_models, tmp_path): 
         bare.from_file(tmp_path / "a.png")
 
 
-def test_reconstruct_and_eval_commands(tiny_models, tiny_dataset, tmp_path, capsys):  # noqa: F811
+def test_reconstruct_and_eval_commands(tiny_models, tiny_dataset, tmp_path, capsys):
     Image.fromarray(fake_views(0, 1)[0]).save(tmp_path / "a.png")
     assert main(["reconstruct", str(tmp_path / "a.png"), "--out", str(tmp_path / "a.json"),
                  "--model", str(tiny_models), "--json"]) == 0

@@ -8,8 +8,6 @@ from nsm_core import templates
 from nsm_core.pattern import validate
 from nsm_core.swap import SEAM_TOLERANCE, fit_seams, seam_lengths, swap_options
 
-from .test_pipeline import model  # noqa: F401 - the shared untrained-model fixture
-
 
 def worst(pattern) -> float:
     """The largest relative length difference over the stitches."""
@@ -30,7 +28,7 @@ def test_options_grey_out_what_no_garment_combines_with_a_reason():
 
 
 @pytest.mark.parametrize("start", ["tee", "dress", "jacket_hood", "skirt_2_panels"])
-def test_every_offered_swap_is_valid_and_its_seams_fit(model, start):  # noqa: F811
+def test_every_offered_swap_is_valid_and_its_seams_fit(model, start):
     p = templates.default_pattern(start)
     n = 0
     for group, choices in swap_options(p).items():

@@ -1,6 +1,6 @@
-"""Fixtures for the reconstruction tests: a two-shard dataset linked from the committed
-one, with synthetic training renders, and a model folder with small untrained E/H and
-PointNet files beside the shipped NSM model."""
+"""Reconstruction fixtures (a plugin, see tests/conftest.py) and helpers: a two-shard
+dataset linked from the committed one, with synthetic training renders, and a model folder
+with small untrained E/H and PointNet files beside the shipped NSM model."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ from nsm_core.model.image import (
 from nsm_core.model.pointnet import POINTNET_FILE, POINTNET_FORMAT, PointNet, PointNetConfig
 from nsm_core.pipeline import MODEL_DIR
 
-from ..conftest import DATA
+from .data import DATA
 
 SHARDS = ("shard_tee_0000.npz", "shard_skirt_4_panels_0000.npz")
 TYPES = "tee,skirt_4_panels"

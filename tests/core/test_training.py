@@ -1,0 +1,124 @@
+"""Training runs of D: loss goes down, resume, fine-tuning, `nsm train`."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from nsm_core.errors import ModelFileError
+
+torch.set_num_threads(1)  # the CPUs are shared: one thread is faster and steadier
+
+
+def _cfg(data, out, **kw):
+    from nsm_core.model.train import TrainConfig
+
+    base = {"data": str(data), "out": str(out), "res": 32, "epochs": 2, "batch": 2, "lr": 1e-3,
+                "hidden": 64, "channels": (64, 32, 16)}
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+@pytest.mark.slow  # 10 epochs; the shorter runs below cover the loop in CI
+def test_a_tiny_training_run_lowers_the_loss_and_writes_its_files(dataset_dir, tmp_path):
+    from nsm_core.encoding import PCAEncoder
+    from nsm_core.model.train import load_run, train
+
+    run = tmp_path / "run"
+    # 4 train garments, one per step: 40 steps. The untrained D already outputs the
+    # slots' mean maps, so what must drop is the γ-dependent residual (±15 cm here).
+    out = train(_cfg(dataset_dir, run, epochs=10, batch=1, lr=5e-3), progress=False,
+                log=lambda s: None)
+    h = out["history"]
+    assert len(h) == 10
+    assert h[-1]["train_total"] < 0.8 * h[0]["train_total"]
+    assert h[-1]["train_rec"] < 0.8 * h[0]["train_rec"]
+    assert h[-1]["test_total"] < 0.9 * h[0]["test_total"]  # and it generalises a little
+    assert all(math.isfinite(r["test_total"]) for r in h)
+    for f in ("checkpoint.pt", "model.pt", "encoder.npz", "uv_frames.json", "log.csv",
+              "loss_curve.png"):
+        assert (run / f).is_file(), f
+    with (run / "log.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 10 and {"train_rec", "train_inn", "train_int", "train_nor",
+                               "test_rec", "test_total"} <= set(rows[0])
+    assert (run / "loss_curve.png").read_bytes()[:4] == b"\x89PNG"
+    model, enc, frames = load_run(run)
+    assert isinstance(enc, PCAEncoder) and model.config.res == 32 and frames
+
+
+def test_resume_continues_where_the_run_stopped(dataset_dir, tmp_path):
+    from nsm_core.model.train import train
+
+    quiet = {"progress": False, "log": lambda s: None}
+    whole = train(_cfg(dataset_dir, tmp_path / "a", epochs=3), **quiet)
+    train(_cfg(dataset_dir, tmp_path / "b", epochs=2), **quiet)  # "killed" after epoch 2
+    resumed = train(_cfg(dataset_dir, tmp_path / "b", epochs=3), **quiet)
+    assert [r["epoch"] for r in resumed["history"]] == [0, 1, 2]
+    # Same seeds, same batches, same optimiser state: the same numbers.
+    for ra, rb in zip(whole["history"], resumed["history"], strict=True):
+        assert ra["train_total"] == pytest.approx(rb["train_total"], rel=1e-4)
+    wa = torch.load(tmp_path / "a" / "model.pt", weights_only=True)["state_dict"]
+    wb = torch.load(tmp_path / "b" / "model.pt", weights_only=True)["state_dict"]
+    for k in wa:
+        torch.testing.assert_close(wa[k], wb[k], rtol=1e-4, atol=1e-5)
+    # Resuming with settings that change what is learnt is refused, naming them.
+    with pytest.raises(ModelFileError, match="res=32") as ei:
+        train(_cfg(dataset_dir, tmp_path / "b", epochs=4, res=64), **quiet)
+    assert ei.value.path == tmp_path / "b" / "checkpoint.pt"
+    ck = tmp_path / "b" / "checkpoint.pt"
+    ck.write_bytes(ck.read_bytes()[:1000])
+    with pytest.raises(ModelFileError, match="truncated"):
+        train(_cfg(dataset_dir, tmp_path / "b", epochs=4), **quiet)
+
+
+def test_fine_tuning_keeps_a_given_encoder_and_starts_from_given_weights(dataset_dir,
+                                                                          tmp_path):
+    from nsm_core.encoding import PCAEncoder
+    from nsm_core.model.train import epoch_lr, train
+
+    quiet = {"progress": False, "log": lambda s: None}
+    first = tmp_path / "first"
+    train(_cfg(dataset_dir, first, epochs=2), **quiet)
+    tuned = tmp_path / "tuned"
+    cfg = _cfg(dataset_dir, tuned, epochs=1, encoder=str(first / "encoder.npz"),
+               init=str(first / "model.pt"), lr_schedule="cosine")
+    out = train(cfg, **quiet)
+    a, b = PCAEncoder.load(first / "encoder.npz"), PCAEncoder.load(tuned / "encoder.npz")
+    for g in a.fitted_groups:
+        np.testing.assert_array_equal(a.pca[g].components, b.pca[g].components)
+    # It starts where the first run ended: its first epoch is already at that loss.
+    h0 = train(_cfg(dataset_dir, first, epochs=2), **quiet)["history"]
+    assert out["history"][0]["test_total"] < h0[0]["test_total"]
+    assert [epoch_lr(cfg, e) for e in range(1)] == [cfg.lr]
+    c4 = _cfg(dataset_dir, tuned, epochs=4, lr_schedule="cosine")
+    assert epoch_lr(c4, 2) == pytest.approx(0.5 * c4.lr) and epoch_lr(c4, 3) < epoch_lr(c4, 2)
+    other = _cfg(dataset_dir, tmp_path / "other", epochs=1, init=str(first / "model.pt"),
+                 hidden=32)
+    with pytest.raises(ModelFileError, match="is not the one"):
+        train(other, **quiet)
+
+
+def test_nsm_train_command(dataset_dir, tmp_path, capsys):
+    from nsm_core.model.cli import add_commands
+
+    parser = argparse.ArgumentParser(prog="nsm")
+    add_commands(parser.add_subparsers(dest="command", required=True))
+    run = tmp_path / "cli_run"
+    args = parser.parse_args(["train", "--data", str(dataset_dir), "--out", str(run),
+                              "--res", "32", "--epochs", "1", "--batch", "4",
+                              "--max-steps", "1", "--no-progress", "--w-nor", "0.1"])
+    assert args.resume is True and args.lr == 1e-3
+    assert args.func(args) == 0
+    assert "1 epochs" in capsys.readouterr().out
+    assert (run / "checkpoint.pt").is_file()
+    cfg = json.loads((run / "train_config.json").read_text())
+    assert cfg["weights"]["nor"] == 0.1 and cfg["max_steps"] == 1
+    bad = parser.parse_args(["train", "--data", str(tmp_path / "none"), "--out", str(run)])
+    assert bad.func(bad) == 1
