@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .lru import LRU
+
 CLEARANCE_CM = 0.3  # every output vertex at least this far outside the body
 AIM_MARGIN_CM = 0.05  # deep inside, vertices land this far beyond the clearance
 BAND_CM = 0.7  # the push fades out this far beyond the clearance
@@ -136,16 +138,23 @@ def _query(sdf, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         probes = np.concatenate([p + o for o in np.eye(3) * h] + [p - o for o in np.eye(3) * h])
         dd = sdf(probes).reshape(2, 3, n)
         d, g = sdf(p), (dd[0] - dd[1]).T / (2 * h)
+    return d, _unit(g)
+
+
+def _unit(g: np.ndarray) -> np.ndarray:
+    """Gradients (N, 3) as unit vectors; (0, 1, 0) where the field is flat."""
     norm = np.linalg.norm(g, axis=1, keepdims=True)
-    flat = norm[:, 0] < 1e-6
-    g = g / np.maximum(norm, 1e-12)
-    g[flat] = (0.0, 1.0, 0.0)
-    return d, g
+    out = g / np.maximum(norm, 1e-12)
+    out[norm[:, 0] < 1e-6] = (0.0, 1.0, 0.0)
+    return out
 
 
 def sdf_gradient(sdf, points: np.ndarray) -> np.ndarray:
     """Unit outward direction (N, 3) of a signed distance at points (N, 3) cm."""
     return _query(sdf, points)[1]
+
+
+_GROUPS: LRU[SeamGroups] = LRU(16)
 
 
 @dataclass(frozen=True)
@@ -158,10 +167,15 @@ class SeamGroups:
 
     @staticmethod
     def of(pairs: np.ndarray | None) -> SeamGroups:
-        """Groups joined through stitched vertex pairs (K, 2)."""
+        """Groups joined through stitched vertex pairs (K, 2) (memoised: a drag keeps them)."""
         if pairs is None or len(pairs) == 0:
             empty = np.zeros(0, dtype=np.int64)
             return SeamGroups(empty, empty)
+        pairs = np.ascontiguousarray(pairs, dtype=np.int64)
+        return _GROUPS.get((pairs.shape, pairs.tobytes()), lambda: SeamGroups._build(pairs))
+
+    @staticmethod
+    def _build(pairs: np.ndarray) -> SeamGroups:
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
 
@@ -219,14 +233,20 @@ def push_clear(vertices: np.ndarray, clearance: float = CLEARANCE_CM, sdf=None,
     sdf = body_field() if sdf is None else sdf
     v = np.array(vertices, dtype=np.float64)
     rep = report if report is not None else SafetyReport()
-    d = sdf(v)
+    if isinstance(sdf, GridField):  # one read-back gives the gradient too
+        d, grad = sdf.query(v, gradient=True)
+    else:
+        d, grad = sdf(v), None
     rep.inside_before = int((d < 0).sum())
     rep.close_before = int((d < clearance).sum())
     if rep.close_before == 0:
         return v
     near = np.nonzero(d < clearance + band)[0]
     start = v[near].copy()
-    dn, g = _query(sdf, v[near])
+    if grad is None:
+        dn, g = _query(sdf, v[near])
+    else:
+        dn, g = d[near], _unit(grad[near])
     v[near] += (remap_distance(dn, clearance, band) - dn)[:, None] * g
     idx = near
     d = sdf(v[idx])
@@ -275,11 +295,8 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
         d2 = uv[e[:, 0]] - uv[e[:, 1]]
         rest = np.sqrt(np.einsum("ij,ij->i", d2, d2))
     limit = (stretch * np.asarray(rest, dtype=np.float64) + slack) ** 2
-    groups = groups if groups is not None else SeamGroups.of(pairs)
-    deg = np.bincount(e.ravel(), minlength=n)
-    src = np.concatenate([e[:, 0], e[:, 1]])
-    dst = np.concatenate([e[:, 1], e[:, 0]])
     fixed = np.zeros(n, dtype=bool)
+    deg = src = dst = None
     # A spike often spans a few vertices (one bad texel feeds four bilinear lookups): each
     # pass rebuilds the outliers that have sound neighbours, the next the ones inside.
     for _ in range(REPAIR_PASSES):
@@ -287,6 +304,11 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
         over = np.einsum("ij,ij->i", d3, d3) > limit
         if not over.any():
             break
+        if deg is None:  # only meshes with a spike pay for the adjacency
+            groups = groups if groups is not None else SeamGroups.of(pairs)
+            deg = np.bincount(e.ravel(), minlength=n)
+            src = np.concatenate([e[:, 0], e[:, 1]])
+            dst = np.concatenate([e[:, 1], e[:, 0]])
         bad_deg = np.bincount(e[over].ravel(), minlength=n)
         outlier = (bad_deg * 2 > deg) & (deg > 0)
         # An overstretched edge whose ends both look sound still has a culprit: the end
@@ -345,18 +367,32 @@ def smooth_normals(vertices: np.ndarray, faces: np.ndarray, pairs: np.ndarray | 
     stitched vertices (`pairs` (K, 2) or their `groups`) so a closed seam shades smoothly;
     (0, 0, 1) where no face has area."""
     v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
+    f = np.ascontiguousarray(faces, dtype=np.int64)
     n = len(v)
     fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # |fn| = 2·area
-    flat = f.ravel()
-    acc = np.stack([np.bincount(flat, weights=np.repeat(fn[:, k], 3), minlength=n)
-                    for k in range(3)], axis=1)
+    acc = _incidence(f, n) @ fn
     groups = groups if groups is not None else SeamGroups.of(pairs)
     groups.sum(acc)
     norm = np.linalg.norm(acc, axis=1, keepdims=True)
     out = acc / np.maximum(norm, 1e-12)
     out[norm[:, 0] < 1e-12] = (0.0, 0.0, 1.0)
     return out
+
+
+_INCIDENCE: LRU = LRU(8)
+
+
+def _incidence(faces: np.ndarray, n: int):
+    """Sparse (V, F) vertex–face incidence of `faces` (F, 3), memoised on the faces (a drag
+    keeps the triangulation)."""
+    def build():
+        from scipy.sparse import csr_matrix
+
+        rows = faces.ravel()
+        cols = np.repeat(np.arange(len(faces)), 3)
+        return csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, len(faces)))
+
+    return _INCIDENCE.get((n, faces.shape, faces.tobytes()), build)
 
 
 def safety_net(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray,
