@@ -17,6 +17,14 @@ Outline samples sit up to a texel beyond the last masked texel centre, so the ma
 extended past its mask to first order (nearest masked value + its finite-difference
 slope): with the nearest value alone, every outline vertex was pulled about half a texel
 into its panel, and the two sides of a seam about a texel apart (1.3 cm median at 64²).
+
+A frame coarser than MAX_SPACING_CM per texel (the wide skirt panels at 64²) gets its
+inner vertices on a sub-texel lattice, and the boundary samples follow, so no panel's
+triangles are much longer than the rest (welded max edge ≤ 4× the median).
+
+Safety net (`nsm_core.clearance`, after the seams close): spike vertices rebuilt from
+their neighbours, every vertex pushed ≥ 0.3 cm outside the body by a smooth remap of its
+distance, and normals summed across closed seams. `ReadoutMesh.safety` says what moved.
 """
 
 from __future__ import annotations
