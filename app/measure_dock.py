@@ -48,12 +48,12 @@ class MeasureDock(QDockWidget):
         self.seam_note = QLabel("")
         self.seam_note.setWordWrap(True)
         lay.addWidget(self.seam_note)
-        self.seams = _table(["Seam", "Piece A", "Piece B", "A cm", "B cm", "Diff cm"])
+        self.seams = _table(["#", "Piece A", "Piece B", "A cm", "B cm", "A − B"])
         self.seams.cellClicked.connect(self._on_seam_clicked)
         lay.addWidget(self.seams, 3)
         self.measure_note = QLabel("Garment measurements")
         lay.addWidget(self.measure_note)
-        self.measures = _table(["Measurement", "cm", "Ease cm"])
+        self.measures = _table(["Measurement", "cm", "Ease"])
         lay.addWidget(self.measures, 2)
         self.setWidget(body)
         self._rows: list[SeamLength] = []
@@ -88,7 +88,8 @@ class MeasureDock(QDockWidget):
         bad: set[EdgeRef] = set()
         for r, s in enumerate(self._rows):
             cells = [str(s.index + 1), f"{s.a[0]} {s.a[1]}", f"{s.b[0]} {s.b[1]}",
-                     f"{s.length_a:.1f}", f"{s.length_b:.1f}", f"{s.difference:+.1f}"]
+                     f"{s.length_a:.1f}", f"{s.length_b:.1f}",
+                     f"{round(s.difference, 1) + 0.0:+.1f}"]  # + 0.0: no "-0.0"
             off = s.relative > SEAM_TOLERANCE
             if off:
                 bad |= {EdgeRef(*s.a), EdgeRef(*s.b)}
@@ -103,6 +104,7 @@ class MeasureDock(QDockWidget):
                                     "one will pucker or be eased in")
                 t.setItem(r, c, item)
         n = len(bad) // 2
+        t.resizeColumnsToContents()
         self.seam_note.setText(f"{len(self._rows)} seams · " + (
             f"<b style='color:#c62828'>{n} do not match</b> (> {SEAM_TOLERANCE:.0%})" if n
             else "all match"))
@@ -147,6 +149,7 @@ class MeasureDock(QDockWidget):
                     item.setTextAlignment(Qt.AlignmentFlag.AlignRight
                                           | Qt.AlignmentFlag.AlignVCenter)
                 t.setItem(r, c, item)
+        t.resizeColumnsToContents()
         source = {"drape": "physics drape", "rest": "flat layout"}.get(kind, "live preview")
         self.measure_note.setText(f"Garment measurements (of the {source})")
 
