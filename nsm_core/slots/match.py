@@ -410,6 +410,9 @@ def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatc
     if skirts and by_role.get("pants"):
         refuse("skirt", [r.panel for r in skirts + by_role["pants"]],
                "skirt and pants panels together")
+    elif skirts and _levels(skirts) > 1:
+        refuse("skirt", [r.panel for r in skirts], f"a skirt of {_levels(skirts)} levels has "
+               "no slot (the skirt slots are one level of 2, 4 or 8 panels)")
     elif skirts:
         n = len(skirts)
         if n in _SKIRTS:
@@ -516,6 +519,18 @@ def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatc
         return out
     out.slot_pattern, out.registry_type = sp, rtype
     return out
+
+
+def _levels(skirts: list[PanelRole]) -> int:
+    """How many tiers the skirt panels hang in: a panel whose top is at (or below) the
+    bottom of the tier above starts a new tier. 1 for an ordinary skirt."""
+    tiers, floor = 0, np.inf
+    for r in sorted(skirts, key=lambda r: -r.top):
+        if tiers == 0 or r.top <= floor + 2.0:
+            tiers, floor = tiers + 1, r.bottom
+        else:
+            floor = min(floor, r.bottom)
+    return tiers
 
 
 def _halves(side: list[PanelRole]) -> list[str]:

@@ -27,8 +27,8 @@ GROUP_ROLES = {"shirt": "torso", "jacket": "torso", "bodice": "torso", "sleeves"
 
 # Name hints, strongest first; searched in the lower-cased name.
 _NAME_HINTS = (
-    (r"hood", "hood"), (r"cuff", "cuff"), (r"collar|lapel", "collar"),
-    (r"godet|insert|gusset", "insert"), (r"sleeve|slv", "sleeve"),
+    (r"hood", "hood"), (r"cuff", "cuff"), (r"collar|lapel|turtle", "collar"),
+    (r"godet|insert|gusset|(^|_)ins(_|$)", "insert"), (r"sleeve|slv", "sleeve"),
     (r"waistband|(^|_)wb(_|$)|belt", "waistband"), (r"skirt", "skirt"),
     (r"pant|trouser|(^|_)leg", "pants"), (r"torso|bodice|shirt|(^|_)(top|up)(_|$)", "torso"),
 )

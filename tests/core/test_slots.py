@@ -165,3 +165,28 @@ def test_garmentcode_hooded_top_says_why(garmentcode):
     m = match_slots(load_pattern(garmentcode / "hoody_mean.json"))
     assert not m.encodable
     assert m.parts == ["no garment type combines the groups shirt, hood"]
+
+
+def test_a_two_level_skirt_is_named_not_mistaken_for_four_panels():
+    sk = templates.default_pattern("skirt_2_panels")
+    panels = {}
+    drop = 0.0
+    for level in ("top", "low"):
+        for n, q in sk.panels.items():
+            height = float(np.ptp(q.vertices[:, 1]))
+            name = f"skirt_{n}_{level}"
+            panels[name] = Panel(name, q.vertices, [e.copy() for e in q.edges],
+                                 q.translation + np.array([0.0, -drop, 0.0]), q.rotation)
+        drop = height
+    m = match_slots(SewingPattern("levels", panels, []))
+    assert not m.encodable
+    assert any("2 levels" in p for p in m.parts), m.parts
+
+
+def test_garmentcode_part_names_are_hints():
+    from nsm_core.slots import name_hint
+
+    assert name_hint("left_cuff_skirt_f") == "cuff" and name_hint("Turtle_front") == "collar"
+    assert name_hint("ins_skirt_front_0") == "insert" and name_hint("wb_back") == "waistband"
+    assert name_hint("right_sleeve_b") == "sleeve" and name_hint("pant_f_l") == "pants"
+    assert name_hint("skirt_back_1") == "skirt" and name_hint("Hood_right") == "hood"
