@@ -10,6 +10,7 @@ follows the mouse at the model's pace instead of waiting for the mouse to stop.
 
 from __future__ import annotations
 
+import gc
 import os
 import time
 from collections.abc import Callable
@@ -221,6 +222,12 @@ class EditorSession:
 
         def load() -> Any:
             host.model = factory()
+            # Everything alive now (modules, the model, Qt/VTK wrappers) stays alive: a
+            # full collection here, then frozen out of later ones. Otherwise the model's
+            # first memory trim runs that collection mid-drag, holding the GIL (and so
+            # the GUI) for ~350 ms.
+            gc.collect()
+            gc.freeze()
             return host.model
 
         self.jobs.submit("model", load, self._model_loaded, self._model_failed)
