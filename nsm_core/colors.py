@@ -23,4 +23,4 @@ def panel_rgb(index: int) -> tuple[float, float, float]:
 def stitch_color(index: int) -> str:
     """Hex colour of stitch `index`: golden-angle hues, saturated and dark enough on white."""
     r, g, b = colorsys.hsv_to_rgb((index * 0.618034) % 1.0, 0.85, 0.8)
-    return "#%02x%02x%02x" % (int(r * 255), int(g * 255), int(b * 255))
+    return f"#{int(r * 255):02x}{int(g * 255):02x}{int(b * 255):02x}"

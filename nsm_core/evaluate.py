@@ -453,11 +453,11 @@ def run_ablation(data: str | Path, out: str | Path, epochs: int = 3, res: int = 
 def format_ablation(ab: dict) -> str:
     """Table 4 as text: per loss setting, All-row Chamfer/P2S/MGLE and seam closure, cm."""
     steps = f", at most {ab['max_steps']} steps per epoch" if ab.get("max_steps") else ""
-    lines = [f"Table 4 (loss ablation): each model trained only {ab['epochs']} epoch(s) at "
-             f"{ab['res']}²{steps} — a short schedule, not the paper's; compare rows, not "
-             f"absolute values with the paper",
-             f"{'losses':<16} | {'Chamfer':>7} {'P2S':>7} {'MGLE':>7} | {'raw seam':>8} "
-             f"{'p95':>6} | {'unseen Ch.':>10}"]
+    lines = [(f"Table 4 (loss ablation): each model trained only {ab['epochs']} epoch(s) at "
+              f"{ab['res']}²{steps} — a short schedule, not the paper's; compare rows, not "
+              f"absolute values with the paper"),
+             (f"{'losses':<16} | {'Chamfer':>7} {'P2S':>7} {'MGLE':>7} | {'raw seam':>8} "
+              f"{'p95':>6} | {'unseen Ch.':>10}")]
     lines.append("-" * len(lines[-1]))
     for label, rep in ab["rows"].items():
         a = rep["rows"][ALL_ROW]["pattern"]

@@ -354,10 +354,10 @@ def format_reconstruction(report: dict, title: str = "") -> str:
     from .evaluate import format_table
 
     lines = [format_table(report, title), "",
-             f"presence (H thresholded, whole vector right): "
-             f"{_pct(report['presence_accuracy'])}; supported combination right: "
-             f"{_pct(report['combination_accuracy'])}; mean |γ − γ̂| over the true groups' "
-             f"coefficients: {_num(report['gamma_l1'])}",
+             ("presence (H thresholded, whole vector right): "
+              f"{_pct(report['presence_accuracy'])}; supported combination right: "
+              f"{_pct(report['combination_accuracy'])}; mean |γ − γ̂| over the true groups' "
+              f"coefficients: {_num(report['gamma_l1'])}"),
              "per group: " + ", ".join(f"{g} {_pct(a)}"
                                        for g, a in report["group_accuracy"].items())]
     if report.get("missing_renders"):

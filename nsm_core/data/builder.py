@@ -70,7 +70,7 @@ class _InlinePool:
         fut: Future = Future()
         try:
             fut.set_result(fn(*args))
-        except BaseException as exc:
+        except BaseException as exc:  # noqa: BLE001 - a Future carries any exception
             fut.set_exception(exc)
         return fut
 
@@ -175,7 +175,7 @@ def simulate_garment(garment_type: str, index: int, seed: int, edge_length: floa
         return rec, pattern_json, res.positions if rec.accepted else None
     except UnsupportedPanelError as exc:
         rec.reason = f"unsupported: {exc}"
-    except Exception as exc:  # one bad garment must not stop the run
+    except Exception as exc:  # noqa: BLE001 - one bad garment must not stop the run
         rec.reason = f"error: {type(exc).__name__}: {exc}"
         rec.stats["traceback"] = traceback.format_exc(limit=3)[-800:]
     return rec, pattern_json, None

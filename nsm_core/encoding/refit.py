@@ -9,6 +9,7 @@ straight, so the pattern keeps the template's edge kinds, stitches and labels.
 
 from __future__ import annotations
 
+import itertools
 from math import comb
 
 import numpy as np
@@ -157,14 +158,11 @@ def split_slot_edge(poly: np.ndarray, fractions: np.ndarray
     m = len(poly)
     out = []
     u_all = np.arange(m, dtype=np.float64)
-    for a, b in zip(fractions[:-1], fractions[1:], strict=True):
+    for a, b in itertools.pairwise(fractions):
         ua, ub = a * (m - 1), b * (m - 1)
         ends = [_split_point(poly, ua), _split_point(poly, ub)]
         inside = (u_all > ua + 1e-6) & (u_all < ub - 1e-6)
-        if inside.sum() >= 3 and ub > ua:
-            u = u_all[inside]
-        else:
-            u = np.linspace(ua, ub, 7)[1:-1]
+        u = u_all[inside] if inside.sum() >= 3 and ub > ua else np.linspace(ua, ub, 7)[1:-1]
         s = (u - ua) / (ub - ua) if ub > ua else np.linspace(0, 1, len(u) + 2)[1:-1]
         out.append((ends[0], ends[1], np.column_stack([_at_index(poly, u), s])))
     return out
@@ -201,8 +199,7 @@ def pattern_from_slot_edges(slot_edges: dict[str, np.ndarray], template: SewingP
             fr = (np.concatenate([[0.0], np.cumsum(lengths)]) / total if total > 0
                   else np.linspace(0.0, 1.0, len(run) + 1))
             fr[-1] = 1.0
-            for ei, piece in zip(run, split_slot_edge(e[j], fr), strict=True):
-                pieces[ei] = piece
+            pieces.update(zip(run, split_slot_edge(e[j], fr), strict=True))
         for ei, (start, _, _) in pieces.items():
             panel.vertices[panel.edges[ei].start] = start
         for ei, (_, _, qs) in pieces.items():

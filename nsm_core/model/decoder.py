@@ -19,6 +19,7 @@ as buffers, so they travel in the state dict with the weights.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 
@@ -162,8 +163,7 @@ class Decoder(nn.Module):
             if isinstance(layer, nn.Linear):  # keep the signal's scale through SiLU layers
                 nn.init.kaiming_normal_(layer.weight, nonlinearity="relu")
                 nn.init.zeros_(layer.bias)
-        self.blocks = nn.ModuleList(_UpBlock(a, b, cfg.hidden)
-                                    for a, b in zip(w[:-1], w[1:], strict=True))
+        self.blocks = nn.ModuleList(_UpBlock(a, b, cfg.hidden) for a, b in itertools.pairwise(w))
         self.head = nn.Conv2d(w[-1], 3, 1)
         # Near zero, not zero: the untrained D outputs the mean map, but gradients still
         # reach every layer from the first step (an all-zero head stalls them for ~40).

@@ -11,6 +11,7 @@ shift and a brightness change.
 
 from __future__ import annotations
 
+import itertools
 import os
 import zipfile
 from collections.abc import Iterator
@@ -131,7 +132,7 @@ class ImageNet(nn.Module):
         super().__init__()
         self.config = config
         w = config.widths
-        blocks = [_conv(3, w[0], 2)] + [_Down(a, b) for a, b in zip(w[:-1], w[1:], strict=True)]
+        blocks = [_conv(3, w[0], 2)] + [_Down(a, b) for a, b in itertools.pairwise(w)]
         self.backbone = nn.Sequential(*blocks, nn.AdaptiveAvgPool2d(4), nn.Flatten(),
                                       nn.Linear(w[-1] * 16, config.hidden),
                                       nn.ReLU(inplace=True))

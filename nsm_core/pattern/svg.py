@@ -57,7 +57,8 @@ def _edge_path(p: Panel, i: int, off: np.ndarray, first: bool) -> str:
 
 
 def pattern_to_svg(pattern: SewingPattern) -> str:
-    """SVG text: panels filled in their colours, names, stitched edge pairs numbered in matching colours."""
+    """SVG text: panels filled in their colours, names, stitched edge pairs numbered in
+    matching colours."""
     offsets = layout_panels(pattern)
     body: list[str] = []
     all_pts = []
@@ -91,7 +92,8 @@ def pattern_to_svg(pattern: SewingPattern) -> str:
     head = (f'<svg xmlns="http://www.w3.org/2000/svg" width="{w:.2f}cm" height="{h:.2f}cm" '
             f'viewBox="{lo[0]:.2f} {-hi[1]:.2f} {w:.2f} {h:.2f}">\n'
             f'<title>{escape(pattern.name)} (1 unit = 1 cm)</title>\n'
-            f'<rect x="{lo[0]:.2f}" y="{-hi[1]:.2f}" width="{w:.2f}" height="{h:.2f}" fill="white"/>')
+            f'<rect x="{lo[0]:.2f}" y="{-hi[1]:.2f}" width="{w:.2f}" height="{h:.2f}" '
+            'fill="white"/>')
     return head + "\n" + "\n".join(body) + "\n</svg>\n"
 
 

@@ -36,10 +36,8 @@ def _check_loop(p: Panel) -> list[PatternError]:
     nv = len(p.vertices)
     if len(p.edges) < 2:
         return [LoopError("a panel needs at least two edges", p.name)]
-    for i, e in enumerate(p.edges):
-        for v in (e.start, e.end):
-            if not 0 <= v < nv:
-                errs.append(LoopError(f"vertex index {v} out of range (0..{nv - 1})", p.name, i))
+    errs.extend(LoopError(f"vertex index {v} out of range (0..{nv - 1})", p.name, i)
+                for i, e in enumerate(p.edges) for v in (e.start, e.end) if not 0 <= v < nv)
     if errs:
         return errs
     for i, e in enumerate(p.edges):

@@ -121,7 +121,7 @@ def build(garment_type: str, params: Mapping[str, float] | None = None) -> Sewin
     values = _resolve(garment_type, params)
     pieces, seams = gt.build(values)
     by_name = {pc.panel.name: pc for pc in pieces}
-    pattern = SewingPattern(
+    return SewingPattern(
         name=_name(garment_type, values),
         panels={pc.panel.name: pc.panel for pc in pieces},
         stitches=stitch_all(by_name, seams),
@@ -131,7 +131,6 @@ def build(garment_type: str, params: Mapping[str, float] | None = None) -> Sewin
         properties={"template": garment_type, "body_frame": "nsm_tpose_cm_yup_zfront"},
         garment_type=garment_type,
     )
-    return pattern
 
 
 def default_pattern(garment_type: str) -> SewingPattern:

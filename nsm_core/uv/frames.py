@@ -46,7 +46,8 @@ class SlotFrame:
         return p + self.origin
 
     def to_unit(self, points: np.ndarray) -> np.ndarray:
-        """Canonical 2D points (N, 2) cm → grid_sample coords (N, 2) in [−1, 1] (x right, y down)."""
+        """Canonical 2D points (N, 2) cm → grid_sample coords (N, 2) in [−1, 1] (x right,
+        y down)."""
         p = (np.asarray(points, dtype=np.float64) - self.origin) / self.extent
         return np.stack([2 * p[:, 0] - 1, 1 - 2 * p[:, 1]], axis=1)
 
