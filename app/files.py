@@ -156,7 +156,4 @@ class Autosaver(QObject):
 
     def _drop_files(self) -> None:
         for p in (self.recovery_path, self.meta_path):
-            try:
-                p.unlink()
-            except FileNotFoundError:
-                pass
+            p.unlink(missing_ok=True)

@@ -304,7 +304,8 @@ class PatternView(QGraphicsView):
             self.setCursor(Qt.CursorShape.ClosedHandCursor)
             return
         if button != Qt.MouseButton.LeftButton:
-            return super().mousePressEvent(event)
+            super().mousePressEvent(event)
+            return
         item = self._pick(event.position())
         if isinstance(item, HandleItem):
             self._start_drag(item.key)
@@ -431,7 +432,4 @@ class PatternView(QGraphicsView):
 
     def close_view(self) -> None:
         """Disconnect from the document (napari style: views unsubscribe on close)."""
-        try:
-            self.doc.pattern_changed.disconnect(self._on_pattern_changed)
-        except (RuntimeError, TypeError):
-            pass
+        self.doc.pattern_changed.disconnect(self._on_pattern_changed)  # no error if gone

@@ -17,6 +17,7 @@ import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import trimesh
@@ -220,7 +221,10 @@ def gltf_document(readout: ReadoutMesh) -> tuple[dict, bytes]:
     a_pos = add_accessor(add_view(pos.tobytes(), 34962), len(pos), 5126, "VEC3",
                          min=pos.min(0).tolist(), max=pos.max(0).tolist())
     a_nrm = add_accessor(add_view(nrm.tobytes(), 34962), len(nrm), 5126, "VEC3")
-    materials, meshes, nodes = [], [], [{"name": "garment", "children": []}]
+    children: list[int] = []
+    materials: list[dict[str, Any]] = []
+    meshes: list[dict[str, Any]] = []
+    nodes: list[dict[str, Any]] = [{"name": "garment", "children": children}]
     for p in sorted(set(w.face_panel.tolist())):
         faces = w.faces[w.face_panel == p].astype(np.uint32)
         name = SEAM_GROUP if p < 0 else _panel_name(readout, p)
@@ -232,7 +236,7 @@ def gltf_document(readout: ReadoutMesh) -> tuple[dict, bytes]:
         meshes.append({"name": name, "primitives": [{
             "attributes": {"POSITION": a_pos, "NORMAL": a_nrm}, "indices": idx,
             "material": len(materials) - 1}]})
-        nodes[0]["children"].append(len(nodes))
+        children.append(len(nodes))
         nodes.append({"name": name, "mesh": len(meshes) - 1})
     while len(blob) % 4:
         blob.append(0)
@@ -334,12 +338,12 @@ def read_dxf_pieces(path: str | os.PathLike) -> dict[str, dict]:
     out: dict[str, dict] = {}
     for ref in doc.modelspace().query("INSERT"):
         block = doc.blocks.get(ref.dxf.name)
-        piece = {"boundary": None, "notches": 0, "texts": [], "grain": False}
+        piece: dict[str, Any] = {"boundary": None, "notches": 0, "texts": [], "grain": False}
         for ent in block:
             layer = ent.dxf.layer
             if ent.dxftype() == "POLYLINE" and layer == AAMA_BOUNDARY:
                 piece["boundary"] = np.array([(v.dxf.location[0], v.dxf.location[1])
-                                              for v in ent.vertices])
+                                              for v in ent.vertices])  # type: ignore[attr-defined]
             elif ent.dxftype() == "LINE" and layer == AAMA_NOTCH:
                 piece["notches"] += 1
             elif ent.dxftype() == "LINE" and layer == AAMA_GRAIN:

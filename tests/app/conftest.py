@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import pytest
@@ -59,10 +60,8 @@ def make_window(qtbot, qapp):
 
     yield make
     for w in windows:
-        try:
+        with contextlib.suppress(RuntimeError):  # already deleted
             w.close()
-        except RuntimeError:  # already deleted
-            pass
     process_deferred_deletes()
     process_deferred_deletes()
     leaked = [w for w in qapp.topLevelWidgets() if id(w) not in before]

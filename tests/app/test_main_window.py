@@ -238,10 +238,8 @@ def test_interpolation_slider_gives_continuous_meshes_and_apply_is_undoable(make
     # The slider's ends carry both garments' names; α = 0 is the current garment.
     assert w.interp_dock.a_end.text() == original.name
     assert w.interp_dock.b_end.text() == "tee_variant"
-    meshes = []
-    for alpha in (0.2, 0.4, 0.6, 0.8, 1.0):
-        meshes.append(wait_mesh(qtbot, w, lambda a=alpha: w.interp_dock.set_alpha(a),
-                                kind="interp"))
+    meshes = [wait_mesh(qtbot, w, lambda a=alpha: w.interp_dock.set_alpha(a), kind="interp")
+              for alpha in (0.2, 0.4, 0.6, 0.8, 1.0)]
     steps = [mesh_distance(a, b) for a, b in zip([mesh_a] + meshes[:-1], meshes, strict=True)]
     total = mesh_distance(mesh_a, meshes[-1])
     assert total > 1.0
