@@ -175,3 +175,13 @@ def test_blend_runs_from_the_current_garment_at_zero(session):
     assert s.apply_interpolation()
     assert np.allclose(s.doc.pattern.panels["front"].vertices, b.panels["front"].vertices,
                        atol=1e-4)
+
+
+def test_the_session_imports_no_qt():
+    import subprocess
+    import sys
+
+    code = ("import sys, app.session; bad = [m for m in sys.modules if m.split('.')[0] in "
+            "('PySide6', 'shiboken6', 'pyvista', 'pyvistaqt')]; print(bad); sys.exit(bool(bad))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr[-500:]
