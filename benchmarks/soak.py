@@ -24,7 +24,7 @@ sys.path.insert(0, str(REPO))
 
 def rss_mb() -> float:
     """Current resident set size, MB (from /proc, so growth is visible, not just the peak)."""
-    with open("/proc/self/statm") as f:
+    with Path("/proc/self/statm").open() as f:
         return int(f.read().split()[1]) * resource.getpagesize() / 2**20
 
 

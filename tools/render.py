@@ -105,8 +105,7 @@ def main() -> None:
 def _garment_plotter(size: int, views: int):
     import pyvista as pv
 
-    p = pv.Plotter(off_screen=True, shape=(1, views), window_size=(size * views, size))
-    return p
+    return pv.Plotter(off_screen=True, shape=(1, views), window_size=(size * views, size))
 
 
 def render_on_body(meshes: list[tuple[trimesh.Trimesh, np.ndarray]], body: trimesh.Trimesh,

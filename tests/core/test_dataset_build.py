@@ -22,7 +22,7 @@ def _fake_simulate(garment_type, index, seed, edge_length, sim_seconds, *_space_
     return rec, '{"pattern": {"panels": {}}}', pos
 
 
-class _Stop(Exception):
+class _Stop(Exception):  # noqa: N818 - a signal to stop the build, not an error
     pass
 
 

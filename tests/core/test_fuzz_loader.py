@@ -25,8 +25,8 @@ BASE = pattern_to_dict(_base)
 
 junk = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6),
                  st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=5),
-                 st.lists(st.integers(-3, 12), max_size=4), st.dictionaries(st.text(max_size=3),
-                                                                            st.integers(), max_size=2))
+                 st.lists(st.integers(-3, 12), max_size=4),
+                 st.dictionaries(st.text(max_size=3), st.integers(), max_size=2))
 
 
 def _paths(obj, prefix=()):

@@ -128,7 +128,7 @@ def test_image_model_files_fail_clearly(tmp_path):
     with pytest.raises(ModelFileError, match="no such model file"):
         load_image_net(tmp_path / "image.pt")
     (tmp_path / "image.pt").write_bytes(b"PK\x03\x04 not a model")
-    with pytest.raises(ModelFileError, match="image.pt"):
+    with pytest.raises(ModelFileError, match=r"image\.pt"):
         load_image_net(tmp_path / "image.pt")
     from nsm_core.model.heads import save_net
 

@@ -21,7 +21,6 @@ def test_nsm_core_never_imports_gui_modules():
                 names = [a.name for a in node.names]
             elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
                 names = [node.module]
-            for n in names:
-                if n.split(".")[0] in FORBIDDEN:
-                    bad.append(f"{f.relative_to(root)}:{node.lineno} imports {n}")
+            bad.extend(f"{f.relative_to(root)}:{node.lineno} imports {n}"
+                       for n in names if n.split(".")[0] in FORBIDDEN)
     assert not bad, "\n".join(bad)

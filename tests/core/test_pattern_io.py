@@ -38,7 +38,7 @@ def assert_same_pattern(a: SewingPattern, b: SewingPattern, atol: float = 1e-6) 
         np.testing.assert_allclose(pa.translation, pb.translation, atol=atol)
         np.testing.assert_allclose(pa.rotation, pb.rotation, atol=atol)
         assert len(pa.edges) == len(pb.edges)
-        for ea, eb in zip(pa.edges, pb.edges):
+        for ea, eb in zip(pa.edges, pb.edges, strict=True):
             assert (ea.start, ea.end, ea.kind, ea.label) == (eb.start, eb.end, eb.kind, eb.label)
             np.testing.assert_allclose(_flat(ea.control), _flat(eb.control), atol=atol)
         assert pa.label == pb.label
@@ -143,8 +143,8 @@ def test_save_is_atomic_and_leaves_no_temp_files(tmp_path, monkeypatch):
     ('{"pattern": {"panels": {"a": {"vertices": [[0, "y"]], "edges": []}}}}', "number"),
     ('{"pattern": {"panels": {"a": {"vertices": [[0, 0]], "edges": [{"endpoints": [0]}]}}}}',
      "endpoints"),
-    ('{"pattern": {"panels": {"a": {"vertices": [[0, 0]], "edges": [{"endpoints": [0, 1], '
-     '"curvature": {"type": "spline", "params": []}}]}}}}', "unknown curvature"),
+    (('{"pattern": {"panels": {"a": {"vertices": [[0, 0]], "edges": [{"endpoints": [0, 1], '
+      '"curvature": {"type": "spline", "params": []}}]}}}}'), "unknown curvature"),
     ('{"pattern": {"panels": {}, "stitches": [[{"panel": 3}, {}]]}}', "stitch 0"),
     ('{"properties": {"units_in_meter": 0}, "pattern": {"panels": {}}}', "units_in_meter"),
 ])

@@ -17,7 +17,7 @@ def no_reference(tmp_path, monkeypatch):
 @pytest.mark.parametrize("value", ["true", "1", "TRUE"])
 def test_missing_reference_fails_on_ci(no_reference, monkeypatch, value):
     monkeypatch.setenv("CI", value)
-    with pytest.raises(pytest.fail.Exception, match="CI must have ../shared/reference"):
+    with pytest.raises(pytest.fail.Exception, match=r"CI must have \.\./shared/reference"):
         reference.require_reference("korosteleva")
 
 
