@@ -13,10 +13,10 @@ from nsm_core.pattern.geometry import abs_to_rel, place_points, sample_edge
 from nsm_core.pattern.io import infer_units, load_notes, load_pattern, pattern_from_dict
 from nsm_core.pattern.validate import find_problems
 
-from .shared_files import SHARED, require_shared
+from ..plugins.reference import REFERENCE, require_reference
 
-GARMENTCODE = sorted((SHARED / "garmentcode").glob("*.json"))
-EARLY = SHARED / "korosteleva" / "early_format" / "tee_80361bf.json"
+GARMENTCODE = sorted((REFERENCE / "garmentcode").glob("*.json"))
+EARLY = REFERENCE / "korosteleva" / "early_format" / "tee_80361bf.json"
 
 
 def _spec(panels: dict, stitches: list | None = None, units: float | None = 100) -> dict:
@@ -63,7 +63,7 @@ def test_curvature_dicts_labels_and_right_wrong_are_read():
 
 @pytest.fixture
 def shared():
-    return require_shared("garmentcode")
+    return require_reference("garmentcode")
 
 
 def test_every_garmentcode_file_validates(shared):

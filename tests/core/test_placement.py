@@ -15,7 +15,7 @@ from nsm_core.pattern.io import load_pattern
 from nsm_core.pattern.placement import normalise_placement
 from nsm_core.slots.roles import placed_vertices
 
-from .shared_files import require_shared
+from ..plugins.reference import require_reference
 
 
 def _top(pattern, names) -> float:
@@ -77,7 +77,7 @@ def test_placement_is_deterministic_and_does_not_touch_its_input():
 
 @pytest.fixture
 def korosteleva():
-    return require_shared("korosteleva")
+    return require_reference("korosteleva")
 
 
 @pytest.mark.parametrize("name", ["skirts/skirt_8_panels", "skirts/skirt_4_panels",

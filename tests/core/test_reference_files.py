@@ -14,16 +14,16 @@ import trimesh
 
 from nsm_core.physics_path import MAX_EDGE_RATIO, MAX_INSIDE_SHARE, plausibility
 
-from .shared_files import SHARED, require_shared
+from ..plugins.reference import REFERENCE, require_reference
 
 
 def _files() -> list:
-    if not SHARED.is_dir():
-        return [pytest.param(SHARED / "missing", id="reference-missing")]
+    if not REFERENCE.is_dir():
+        return [pytest.param(REFERENCE / "missing", id="reference-missing")]
     skip = ("panel_classes", "spec")
-    files = [f for f in sorted(SHARED.rglob("*.json"))
+    files = [f for f in sorted(REFERENCE.rglob("*.json"))
              if not any(s in f.parts for s in skip) and not f.name.endswith("_sim_props.json")]
-    return [pytest.param(f, id=str(f.relative_to(SHARED))) for f in files]
+    return [pytest.param(f, id=str(f.relative_to(REFERENCE))) for f in files]
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +32,7 @@ def physics_cache(request):
 
 
 def test_the_reference_set_is_complete():
-    require_shared()
+    require_reference()
     ids = [p.id for p in _files()]
     assert sum(i.startswith("garmentcode/") for i in ids) == 4
     assert sum("/templates/" in i for i in ids) == 23
@@ -45,7 +45,7 @@ def test_reference_file_exports_a_plausible_garment(path, tmp_path, physics_cach
     from nsm_core.cli import main
     from nsm_core.pipeline import MODEL_DIR
 
-    require_shared(str(path.relative_to(SHARED)) if path.is_relative_to(SHARED) else "x")
+    require_reference(str(path.relative_to(REFERENCE)) if path.is_relative_to(REFERENCE) else "x")
     if not (MODEL_DIR / "model.pt").exists():
         pytest.skip("no shipped model in assets/model")
     out = tmp_path / "garment.obj"

@@ -15,7 +15,7 @@ from nsm_core.pattern.validate import validate
 from nsm_core.readout import ReadoutMesh
 from nsm_core.slots import match_slots, panel_roles
 
-from .shared_files import require_shared
+from ..plugins.reference import require_reference
 
 
 def split_front_tee() -> SewingPattern:
@@ -142,7 +142,7 @@ def test_roles_from_placement_and_names():
 
 @pytest.fixture
 def garmentcode():
-    return require_shared("garmentcode")
+    return require_reference("garmentcode")
 
 
 @pytest.mark.parametrize("name, rtype", [("shirt_mean", "tee"), ("js_mean_all", "jumpsuit"),
