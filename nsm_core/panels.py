@@ -121,16 +121,13 @@ def _runs_for(entry: dict, panel_edges: list, n_slot_edges: int) -> tuple | None
 
 def _type_candidates(reg: Registry, pattern: SewingPattern) -> list[str]:
     """Registry types to try, most likely first: declared type, then name prefix, then all."""
-    out: list[str] = []
-    if pattern.garment_type and reg.resolve_type(pattern.garment_type):
-        out.append(reg.resolve_type(pattern.garment_type))
+    out: list[str | None] = [reg.resolve_type(pattern.garment_type)] if pattern.garment_type else []
     prefixed = sorted((t for t in list(reg.types) + list(reg.aliases)
                        if pattern.name == t or pattern.name.startswith(t + "_")),
                       key=len, reverse=True)
     out += [reg.resolve_type(t) for t in prefixed]
     out += list(reg.types)
-    seen: set[str] = set()
-    return [t for t in out if t and not (t in seen or seen.add(t))]
+    return list(dict.fromkeys(t for t in out if t))
 
 
 def match_type(pattern: SewingPattern, reg: Registry | None = None) -> str | None:
@@ -181,9 +178,10 @@ def _slots_of(pattern: SewingPattern, reg: Registry) -> dict[str, SlotAssignment
     """
     t = match_type(pattern, reg)
     if t is not None:
+        # match_type checked every panel's runs, so none is None here.
         return {p: SlotAssignment(p, d["slot"], reg.slots[d["slot"]].group,
-                                                  _runs_for(d, pattern.panels[p].edges,
-                                            reg.slots[d["slot"]].n_edges))
+                                  _runs_for(d, pattern.panels[p].edges,
+                                            reg.slots[d["slot"]].n_edges) or ())
                 for p, d in reg.types[t].items()}
     found: dict[str, SlotAssignment] = {}
 
