@@ -388,6 +388,29 @@ def best_layout(pattern: SewingPattern, view_w: int, view_h: int) -> dict[str, n
     return best
 
 
+def warned_pen(base: QPen) -> QPen:
+    """An edge of a mismatched seam: its stroke, dashed red."""
+    pen = QPen(base)
+    pen.setColor(QColor("#d32f2f"))
+    pen.setStyle(Qt.PenStyle.DashLine)
+    return pen
+
+
+def configure_view(view) -> None:
+    """The pattern view's rendering and interaction settings (a QGraphicsView)."""
+    from PySide6.QtWidgets import QGraphicsView
+
+    view.setRenderHints(QPainter.RenderHint.Antialiasing | QPainter.RenderHint.TextAntialiasing)
+    view.setViewportUpdateMode(QGraphicsView.ViewportUpdateMode.FullViewportUpdate)
+    view.setCacheMode(QGraphicsView.CacheModeFlag.CacheBackground)  # the grid
+    view.setTransformationAnchor(QGraphicsView.ViewportAnchor.AnchorUnderMouse)
+    view.setResizeAnchor(QGraphicsView.ViewportAnchor.AnchorViewCenter)
+    view.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+    view.setVerticalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+    view.setMouseTracking(True)
+    view.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
+
+
 def draw_grid(painter: QPainter, rect: QRectF, px: float) -> None:
     """Paper colour and a cm grid (1/5/10 cm minor, 10/50 cm major lines); `px` pixels/cm."""
     painter.setRenderHint(QPainter.RenderHint.Antialiasing, False)  # crisp and cheap

@@ -13,7 +13,7 @@ from itertools import count
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, Qt, QTimer, Signal
 from PySide6.QtGui import QBrush, QColor, QPainter, QPainterPath, QPen
-from PySide6.QtWidgets import QGraphicsItem, QGraphicsPathItem, QGraphicsScene, QGraphicsView
+from PySide6.QtWidgets import QGraphicsPathItem, QGraphicsScene, QGraphicsView
 
 from nsm_core.colors import panel_color
 from nsm_core.pattern.edit import HandleKey, move_handle
@@ -31,6 +31,7 @@ from .pattern_items import (
     TagItem,
     add_panel_items,
     best_layout,
+    configure_view,
     cosmetic_pen,
     draw_grid,
     draw_scale_bar,
@@ -40,6 +41,7 @@ from .pattern_items import (
     preview_items,
     qcolor,
     start_drag,
+    warned_pen,
 )
 
 MIN_SCALE, MAX_SCALE = 0.4, 200.0  # pixels per cm
@@ -60,16 +62,7 @@ class PatternView(QGraphicsView):
         super().__init__(parent)
         self.doc = doc
         self.setScene(QGraphicsScene(self))
-        self.setRenderHints(QPainter.RenderHint.Antialiasing
-                            | QPainter.RenderHint.TextAntialiasing)
-        self.setViewportUpdateMode(QGraphicsView.ViewportUpdateMode.FullViewportUpdate)
-        self.setCacheMode(QGraphicsView.CacheModeFlag.CacheBackground)  # the grid
-        self.setTransformationAnchor(QGraphicsView.ViewportAnchor.AnchorUnderMouse)
-        self.setResizeAnchor(QGraphicsView.ViewportAnchor.AnchorViewCenter)
-        self.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
-        self.setVerticalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
-        self.setMouseTracking(True)
-        self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
+        configure_view(self)
         self.symmetric = False
         self._show_ghost = True
         self._offsets: dict[str, np.ndarray] = {}
@@ -77,8 +70,6 @@ class PatternView(QGraphicsView):
         self._panels: dict[str, PanelItem] = {}
         self._edges: dict[str, list[EdgeItem]] = {}
         self._handles: dict[HandleKey, HandleItem] = {}
-        self._ctrl_lines: dict[tuple[str, int], QGraphicsPathItem] = {}
-        self._stitch_tags: dict[EdgeRef, TagItem] = {}
         self._name_tags: dict[str, TagItem] = {}
         self._ghosts: dict[str, QGraphicsPathItem] = {}
         self._ghost_data: dict[str, np.ndarray] = {}
@@ -134,11 +125,14 @@ class PatternView(QGraphicsView):
         """Select one edge (and its panel), e.g. a seam picked in the seam check."""
         if panel not in self._panels:
             return
-        self._selected_edge = EdgeRef(panel, edge)
+        self._select(EdgeRef(panel, edge), panel)
+        self.centerOn(self._edges[panel][edge].sceneBoundingRect().center())
+
+    def _select(self, edge: EdgeRef | None, panel: str) -> None:
+        self._selected_edge = edge
         self.select_panel(panel)
         self._restyle()
         self._update_length_tag()
-        self.centerOn(self._edges[panel][edge].sceneBoundingRect().center())
 
     def set_seam_warnings(self, refs: set[EdgeRef]) -> None:
         """Mark the edges of mismatched seams (drawn dashed red over their colour)."""
@@ -178,9 +172,6 @@ class PatternView(QGraphicsView):
         self._preview = [] if pattern is None else preview_items(self.scene(), pattern,
                                                                  self._offsets)
 
-    def _layout(self, pattern: SewingPattern) -> dict[str, np.ndarray]:
-        return best_layout(pattern, self.viewport().width(), self.viewport().height())
-
     # --- building / syncing ------------------------------------------------------------
     def _on_pattern_changed(self, structural: bool) -> None:
         if structural or self._structure_changed():
@@ -201,8 +192,7 @@ class PatternView(QGraphicsView):
             if item.parentItem() is None:
                 scene.removeItem(item)
         self._panels, self._edges, self._handles, self._parts = {}, {}, {}, {}
-        self._ctrl_lines, self._stitch_tags, self._name_tags = {}, {}, {}
-        self._ghosts, self._preview = {}, []
+        self._name_tags, self._ghosts, self._preview = {}, {}, []
         self._hover_edge = None
         if self._selected_edge is not None and self._selected_edge.panel not in pattern.panels:
             self._selected_edge = None
@@ -210,7 +200,8 @@ class PatternView(QGraphicsView):
             self._selected_panel = ""
             self.panel_selected.emit("")
         if set(self._offsets) != set(pattern.panels):
-            self._offsets = self._layout(pattern)
+            self._offsets = best_layout(pattern, self.viewport().width(),
+                                        self.viewport().height())
         stitch_of = {}
         for k, s in enumerate(pattern.stitches):
             for side in s.sides():
@@ -223,8 +214,6 @@ class PatternView(QGraphicsView):
             self._parts[name] = parts
             self._panels[name], self._edges[name] = parts.panel, parts.edges
             self._handles.update(parts.handles)
-            self._ctrl_lines.update(parts.ctrl_lines)
-            self._stitch_tags.update(parts.stitch_tags)
             self._name_tags[name], self._ghosts[name] = parts.name_tag, parts.ghost
         self._length_tag = TagItem("", fg="#ffffff", bg="#303030", bg_alpha=225, bold=True)
         self._length_tag.setZValue(20)
@@ -268,10 +257,7 @@ class PatternView(QGraphicsView):
                                  else e.base_pen.color().lighter(115))
                     e.setPen(pen)
                 elif e.ref in self._warned:
-                    pen = QPen(e.base_pen)
-                    pen.setColor(QColor("#d32f2f"))
-                    pen.setStyle(Qt.PenStyle.DashLine)
-                    e.setPen(pen)
+                    e.setPen(warned_pen(e.base_pen))
                 else:
                     e.setPen(e.base_pen)
 
@@ -291,9 +277,6 @@ class PatternView(QGraphicsView):
         tag.setPos(self.scene_point(ref.panel, mid) + QPointF(0, lift))
         tag.setVisible(True)
 
-    def _pick(self, pos) -> QGraphicsItem | None:
-        return pick_item(self, pos)
-
     # --- mouse / keys ------------------------------------------------------------------------
     def mousePressEvent(self, event) -> None:  # noqa: N802 - Qt's name
         """Start a handle drag, a pan, or select a panel/edge."""
@@ -306,22 +289,14 @@ class PatternView(QGraphicsView):
         if button != Qt.MouseButton.LeftButton:
             super().mousePressEvent(event)
             return
-        item = self._pick(event.position())
+        item = pick_item(self, event.position())
         if isinstance(item, HandleItem):
-            self._start_drag(item.key)
+            self.begin_drag(item.key)
             self.select_panel(item.key.panel)
-            return
-        if isinstance(item, EdgeItem):
-            self._selected_edge = item.ref
-            self.select_panel(item.ref.panel)
-        elif isinstance(item, PanelItem):
-            self._selected_edge = None
-            self.select_panel(item.name)
+        elif isinstance(item, EdgeItem):
+            self._select(item.ref, item.ref.panel)
         else:
-            self._selected_edge = None
-            self.select_panel("")
-        self._restyle()
-        self._update_length_tag()
+            self._select(None, item.name if isinstance(item, PanelItem) else "")
 
     def mouseMoveEvent(self, event) -> None:  # noqa: N802 - Qt's name
         """Drag a handle, pan, or update the hovered edge."""
@@ -339,7 +314,7 @@ class PatternView(QGraphicsView):
             if first:
                 QTimer.singleShot(0, self._apply_move)
             return
-        item = self._pick(event.position())
+        item = pick_item(self, event.position())
         ref = item.ref if isinstance(item, EdgeItem) else None
         if ref != self._hover_edge:
             self._hover_edge = ref
@@ -377,10 +352,7 @@ class PatternView(QGraphicsView):
             self.setCursor(Qt.CursorShape.OpenHandCursor)
             return
         if event.key() == Qt.Key.Key_Escape:
-            self._selected_edge = None
-            self.select_panel("")
-            self._restyle()
-            self._update_length_tag()
+            self._select(None, "")
             return
         super().keyPressEvent(event)
 
@@ -393,13 +365,10 @@ class PatternView(QGraphicsView):
         super().keyReleaseEvent(event)
 
     # --- dragging (also the programmatic entry point for tests) ---------------------------
-    def _start_drag(self, key: HandleKey) -> None:
-        self._drag = start_drag(self.doc, key, self.symmetric, next(self._serial),
-                                self.notice.emit)
-
     def begin_drag(self, key: HandleKey) -> None:
         """Start dragging a handle (as a mouse press on it does)."""
-        self._start_drag(key)
+        self._drag = start_drag(self.doc, key, self.symmetric, next(self._serial),
+                                self.notice.emit)
 
     def drag_to(self, scene_pos: QPointF) -> bool:
         """Move the dragged handle to a scene position; False when the edit was refused."""
