@@ -14,12 +14,15 @@ import os
 import pickle
 import zipfile
 from pathlib import Path
+from typing import TypeVar
 
 import torch
 
 from ..errors import ModelFileError
 from ..fileio import atomic_open
 from .decoder import Decoder, DecoderConfig
+
+M = TypeVar("M", bound=torch.nn.Module)
 
 DECODER_FORMAT = "nsm-decoder"
 CHECKPOINT_FORMAT = "nsm-checkpoint"
@@ -73,7 +76,7 @@ def build_decoder(path: Path, config: DecoderConfig, state: object) -> Decoder:
     return load_weights(path, Decoder(config), state)
 
 
-def load_weights(path: Path, model: torch.nn.Module, state: object) -> torch.nn.Module:
+def load_weights(path: Path, model: M, state: object) -> M:
     """`model` with the weights `state` (strict); ModelFileError on any mismatch."""
     if not isinstance(state, dict):
         raise ModelFileError(path, "no state_dict in the file")

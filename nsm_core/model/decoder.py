@@ -168,13 +168,15 @@ class Decoder(nn.Module):
         # Near zero, not zero: the untrained D outputs the mean map, but gradients still
         # reach every layer from the first step (an all-zero head stalls them for ~40).
         nn.init.normal_(self.head.weight, std=HEAD_STD / w[-1] ** 0.5)
-        nn.init.zeros_(self.head.bias)
+        nn.init.zeros_(self.head.bias)  # type: ignore[arg-type]  # (Conv2d has a bias here)
         # A per-panel affine map of the frame coordinates, straight from z: where the panel
         # sits and how it is stretched is the coarsest thing γ decides, and this path
         # learns it in a few steps (through the convolutions it takes dozens).
         self.affine = nn.Linear(cfg.hidden, 9)
         nn.init.zeros_(self.affine.weight)
         nn.init.zeros_(self.affine.bias)
+        self.slot_mean: torch.Tensor  # buffers: (n_slots, 3, R, R) cm, and σ cm
+        self.pos_scale: torch.Tensor
         self.register_buffer("slot_mean", torch.zeros(cfg.n_slots, 3, cfg.res, cfg.res))
         self.register_buffer("pos_scale", torch.ones(()))
 

@@ -21,6 +21,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any, TypeVar
 
 import numpy as np
 import torch
@@ -32,6 +33,7 @@ from .checkpoint import VERSION, load_weights, read_model_file, save_atomic
 from .loop import Epochs, cosine_lr, epoch_generator, run_epochs, run_pass
 
 logger = logging.getLogger(__name__)
+N = TypeVar("N", bound=nn.Module)
 
 
 @dataclass
@@ -56,6 +58,13 @@ class NetConfig:
         d = dict(d)
         d["widths"] = tuple(d["widths"])
         return cls(**d)
+
+
+class HeadNet(nn.Module):
+    """What E/H and the PointNet are to the training loop and the model files: a module
+    with its `config`, from an input batch to (coefficients (B, G·h), presence logits (B, G))."""
+
+    config: NetConfig
 
 
 @dataclass
@@ -127,6 +136,8 @@ def choose_groups(prob: np.ndarray, registry) -> tuple[str, list[str]]:
         ll = float(np.log(p[on]).sum() + np.log(1 - p[~on]).sum())
         if ll > best_ll:
             best, best_ll = (t, [g for g in names if g in groups]), ll
+    if best is None:
+        raise ValueError("the registry lists no supported group combination")
     return best
 
 
@@ -160,8 +171,8 @@ def save_net(path: str | os.PathLike, fmt: str, model: nn.Module, config: dict, 
                  "encoder_sha1": str(encoder_sha1), **(extra or {})}, path)
 
 
-def load_net(path: str | os.PathLike, fmt: str, build: Callable[[dict], nn.Module],
-             encoder_sha1: str | None = None) -> tuple[nn.Module, dict]:
+def load_net(path: str | os.PathLike, fmt: str, build: Callable[[dict], N],
+             encoder_sha1: str | None = None) -> tuple[N, dict]:
     """(model in eval mode, the file's dict) of a file written by `save_net`. A missing,
     truncated, unsafe or mismatched file raises ModelFileError; so does one trained on
     another encoder than `encoder_sha1` (when given)."""
@@ -205,7 +216,7 @@ def _run(model: nn.Module, batches: Iterator, opt, h: int, bar=None, grad_clip: 
     def step(batch: tuple[torch.Tensor, torch.Tensor]) -> tuple[dict, int]:
         x, gamma = batch
         coef, logits = model(x)
-        terms = embedding_losses(coef, logits, gamma, h)
+        terms: dict[str, Any] = dict(embedding_losses(coef, logits, gamma, h))
         terms["presence_acc"] = presence_accuracy(logits.detach(), gamma)
         return terms, len(gamma)
 
@@ -298,17 +309,17 @@ class NetKind:
     that sizes its input (copied into the network config)."""
 
     fmt: str
-    module: type
-    config: type
+    module: type[HeadNet]
+    config: type[NetConfig]
     fixed: tuple[str, ...]
     size: str
 
-    def build(self, encoder, cfg: NetTrainConfig) -> nn.Module:
+    def build(self, encoder, cfg: NetTrainConfig) -> HeadNet:
         """A fresh network for `encoder`'s γ layout."""
         return self.module(self.config(**{self.size: getattr(cfg, self.size)},
                                        n_groups=len(encoder.groups), h=encoder.h))
 
-    def load(self, path: str | os.PathLike, encoder_sha1: str | None = None) -> nn.Module:
+    def load(self, path: str | os.PathLike, encoder_sha1: str | None = None) -> HeadNet:
         """The network of a model file; ModelFileError when unusable (see `load_net`)."""
         model, _ = load_net(path, self.fmt,
                             lambda c: self.module(self.config.from_dict(c)), encoder_sha1)

@@ -26,6 +26,7 @@ from ..errors import ModelFileError
 from ..fileio import atomic_open, open_npz
 from .heads import (
     EmbeddingHeads,
+    HeadNet,
     NetConfig,
     NetKind,
     NetTrainConfig,
@@ -122,11 +123,13 @@ class _Down(nn.Module):
         return y + self.res(y)
 
 
-class ImageNet(nn.Module):
+class ImageNet(HeadNet):
     """Networks E and H on one compact conv encoder (the paper uses a U-Net's encoder):
     image (B, 3, res, res) normalised → (coefficients (B, G·h), presence logits (B, G)).
     BatchNorm and the residual convolutions matter: with GroupNorm and plain stacks the
     heads sat at the marginal answer for ten epochs before learning started."""
+
+    config: ImageNetConfig
 
     def __init__(self, config: ImageNetConfig):
         super().__init__()
@@ -276,7 +279,9 @@ def train_image(cfg: ImageTrainConfig, progress: bool = True, log=None) -> dict:
 
 def load_image_net(path: str | os.PathLike, encoder_sha1: str | None = None) -> ImageNet:
     """E/H from an `image.pt` / a run's `model.pt`; ModelFileError when unusable."""
-    return IMAGE.load(path, encoder_sha1)
+    net = IMAGE.load(path, encoder_sha1)
+    assert isinstance(net, ImageNet)  # IMAGE builds ImageNets
+    return net
 
 
 # ---- inference -----------------------------------------------------------------------------

@@ -14,6 +14,7 @@ import zipfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -24,6 +25,7 @@ from ..camera import FOCAL
 from ..fileio import atomic_open, open_npz
 from .heads import (
     EmbeddingHeads,
+    HeadNet,
     NetConfig,
     NetKind,
     NetTrainConfig,
@@ -62,10 +64,12 @@ class PointNetConfig(NetConfig):
     points: int = 1024
 
 
-class PointNet(nn.Module):
+class PointNet(HeadNet):
     """(B, N, 3) normalised points → (coefficients (B, G·h), presence logits (B, G));
     any N (max pooling). The shared MLP runs as linear layers on all B·N points at once
     (faster on a CPU than 1×1 convolutions)."""
+
+    config: PointNetConfig
 
     def __init__(self, config: PointNetConfig):
         super().__init__()
@@ -92,7 +96,7 @@ class PointSet:
                  cache: Path | None = None, progress: bool = False):
         from tqdm import tqdm
 
-        stored: dict[str, np.ndarray] = {}
+        stored: dict[str, Any] = {}  # (Any: np.savez types its **arrays as its options)
         if cache is not None and cache.is_file():
             try:
                 with open_npz(cache) as z:
@@ -166,7 +170,9 @@ def train_pointnet(cfg: PointNetTrainConfig, progress: bool = True, log=None) ->
 
 def load_pointnet(path: str | os.PathLike, encoder_sha1: str | None = None) -> PointNet:
     """The PointNet of a `pointnet.pt` / a run's `model.pt`; ModelFileError when unusable."""
-    return POINTNET.load(path, encoder_sha1)
+    net = POINTNET.load(path, encoder_sha1)
+    assert isinstance(net, PointNet)  # POINTNET builds PointNets
+    return net
 
 
 def predict_points(model: PointNet, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
