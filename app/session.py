@@ -80,6 +80,7 @@ class MeshJobResult:
     preview: SewingPattern | None = None
     note: str = ""
     in_range: bool | None = None  # the model's coverage verdict, when the pipeline gives one
+    range_reason: str = ""  # why it is out of range
     seq: int = 0
     submitted: float = 0.0  # perf_counter() of the edit that asked for it
 
@@ -139,7 +140,8 @@ def compute_mesh(model: Any, pattern: SewingPattern, encodable: SewingPattern | 
         ghost = model.ghost_outlines(encodable)
     except Exception:  # noqa: BLE001 - the ghost is a hint; never lose the mesh over it
         ghost = None
-    return MeshJobResult("nsm", res.readout, dict(res.timings), ghost, in_range=_coverage(res))
+    return MeshJobResult("nsm", res.readout, dict(res.timings), ghost, in_range=_coverage(res),
+                         range_reason=str(getattr(res, "range_reason", "") or ""))
 
 
 def describe(result: MeshJobResult) -> tuple[str, str]:
@@ -154,6 +156,11 @@ def describe(result: MeshJobResult) -> tuple[str, str]:
              "readout_ms": "building the mesh", "total_ms": "total", "rest_ms": "flat layout",
              "interp_ms": "blending", "show_ms": "drawing (GUI thread)", "drape_ms": "physics"}
     tip = "\n".join(f"{names.get(k, k)}: {v:.1f} ms" for k, v in t.items())
+    if result.in_range is False:
+        tip = ("This design is outside what the model was trained on"
+               + (f" ({result.range_reason})" if result.range_reason else "")
+               + ": the preview is less exact; Simulate → Drape with physics refines it.\n\n"
+               + tip)
     return text, tip
 
 

@@ -185,3 +185,12 @@ def test_the_session_imports_no_qt():
             "('PySide6', 'shiboken6', 'pyvista', 'pyvistaqt')]; print(bad); sys.exit(bool(bad))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr[-500:]
+
+
+def test_an_out_of_range_design_says_so_with_its_reason(session):
+    s, _ = session()
+    r = s.last
+    r.in_range, r.range_reason = False, "sleeve length 2.1 σ beyond the training designs"
+    text, tip = describe(r)
+    assert "outside what the model has seen" in text
+    assert "2.1 σ" in tip and "physics" in tip
