@@ -16,4 +16,5 @@ def camera_position(view: str) -> list[tuple[float, float, float]]:
     """[position, focal point, view up] of a named view ('front', 'side', 'back'), cm."""
     d = np.asarray(DIRECTIONS[view], dtype=float)
     pos = np.asarray(FOCAL) + CAMERA_DISTANCE * d / np.linalg.norm(d)
-    return [tuple(float(v) for v in pos), FOCAL, VIEW_UP]
+    x, y, z = (float(v) for v in pos)
+    return [(x, y, z), FOCAL, VIEW_UP]

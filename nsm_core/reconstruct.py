@@ -75,8 +75,8 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
 
     path = Path(path)
     try:
-        with Image.open(path) as im:
-            im = im.convert("RGBA" if im.mode in ("RGBA", "LA", "P") else "RGB")
+        with Image.open(path) as opened:
+            im = opened.convert("RGBA" if opened.mode in ("RGBA", "LA", "P") else "RGB")
             a = np.asarray(im)
     except FileNotFoundError:
         raise InputFileError(path, "no such file") from None

@@ -225,7 +225,9 @@ def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
 
 
 def _mesh_ply(mesh: trimesh.Trimesh) -> bytes:
-    return mesh.export(file_type="ply", encoding="binary")
+    data = mesh.export(file_type="ply", encoding="binary")
+    assert isinstance(data, bytes)  # binary PLY
+    return data
 
 
 LICENSE_TEXT = """\

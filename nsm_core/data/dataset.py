@@ -34,7 +34,8 @@ def select_records(dataset: GarmentDataset, split: str = "test",
     recs = dataset.records(split, list(types) if types else None)
     if limit is None:
         return recs
-    kept, seen = [], {}
+    kept: list[GarmentRecord] = []
+    seen: dict[str, int] = {}
     for r in recs:
         if seen.get(r.type, 0) < limit:
             kept.append(r)

@@ -86,7 +86,7 @@ def decode_positions(q: np.ndarray) -> np.ndarray:
 def write_shard(path: Path, records: list[GarmentRecord], patterns: dict[int, str],
                 positions: dict[int, np.ndarray]) -> None:
     """Write one shard atomically (temp file + rename): a killed run leaves no half shard."""
-    arrays: dict[str, np.ndarray] = {}
+    arrays: dict[str, Any] = {}  # (Any: np.savez types **arrays as its own options)
     meta = []
     for r in records:
         d = {k: v for k, v in vars(r).items() if k not in ("shard", "split")}

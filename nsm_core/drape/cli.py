@@ -57,6 +57,7 @@ def cmd_drape(args: argparse.Namespace) -> int:
     bar.close()
     res.save(args.out)
     q = res.quality
+    assert q is not None  # drape_pattern always checks the drape
     figures = {"out": args.out, "vertices": res.box.n_vertices,
                "sim_seconds": round(res.sim_seconds, 3), "wall_seconds": round(res.wall_seconds, 3),
                "setup_seconds": round(res.setup_seconds, 3), "settled": res.settled,

@@ -131,7 +131,7 @@ def load_init_mesh(path: str | os.PathLike, box: BoxMesh) -> np.ndarray:
     import trimesh
 
     try:
-        m = trimesh.load(path, process=False, force="mesh")
+        m = trimesh.load(os.fspath(path), process=False, force="mesh")
     except Exception as exc:
         raise DrapeError(f"{path}: cannot read mesh ({exc})") from exc
     return _as_positions(m, box)

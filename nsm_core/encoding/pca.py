@@ -16,6 +16,7 @@ import os
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -267,7 +268,8 @@ class PCAEncoder:
     def save(self, path: str | os.PathLike) -> None:
         """Write the fitted encoder as .npz (config JSON + arrays), atomically."""
         path = Path(path)
-        arrays = {"config": np.frombuffer(json.dumps(self._config()).encode(), np.uint8)}
+        arrays: dict[str, Any] = {  # (Any: np.savez types **arrays as its own options)
+            "config": np.frombuffer(json.dumps(self._config()).encode(), np.uint8)}
         for g, pca in self.pca.items():
             arrays[f"{g}.mean"] = pca.mean
             arrays[f"{g}.components"] = pca.components

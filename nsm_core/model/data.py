@@ -15,6 +15,7 @@ import json
 import zipfile
 from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -79,7 +80,7 @@ def stitch_uv(pattern: SewingPattern, frames: dict[str, SlotFrame], k: int = STI
             np.array(uvs, dtype=np.float32).reshape(-1, 2, k, 2))
 
 
-def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+def _write_npz(path: Path, arrays: dict[str, Any]) -> None:
     """Compressed .npz written atomically (temp file + rename)."""
     with atomic_open(path) as f:
         np.savez_compressed(f, **arrays)

@@ -62,10 +62,10 @@ def pattern_to_svg(pattern: SewingPattern) -> str:
     offsets = layout_panels(pattern)
     body: list[str] = []
     all_pts = []
-    stitch_of = {}
-    for k, s in enumerate(pattern.stitches):
+    stitch_of: dict[tuple[str, int], int] = {}
+    for si, s in enumerate(pattern.stitches):
         for side in s.sides():
-            stitch_of[(side.panel, side.edge)] = k
+            stitch_of[(side.panel, side.edge)] = si
     for pi, (name, p) in enumerate(pattern.panels.items()):
         off = offsets[name]
         d = " ".join(_edge_path(p, i, off, i == 0) for i in range(len(p.edges))) + " Z"

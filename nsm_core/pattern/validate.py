@@ -66,9 +66,8 @@ def _check_finite(p: Panel) -> list[PatternError]:
     elif np.abs(p.translation).max() > MAX_COORDINATE:
         errs.append(GeometryError(f"translation beyond ±{MAX_COORDINATE:g} cm", p.name))
     for i, e in enumerate(p.edges):
-        vals = [v for c in e.control for v in (c if isinstance(c, tuple) else (c,))
-                if not isinstance(v, bool)]
-        vals = np.asarray(vals, dtype=float)
+        vals = np.asarray([v for c in e.control for v in (c if isinstance(c, tuple) else (c,))
+                           if not isinstance(v, bool)], dtype=float)
         if not np.all(np.isfinite(vals)):
             errs.append(GeometryError("curvature is NaN or infinite", p.name, i))
         elif np.abs(vals).max(initial=0.0) > MAX_COORDINATE:

@@ -63,7 +63,7 @@ CLEARANCE = 4.0
 # back-most z, half width), cm. Flat panels are laid a clearance beyond the extremes of
 # the bands they span, so that the bust, the belly and the seat never poke through.
 PROFILE_BAND = 5.0
-PROFILE = (
+PROFILE: tuple[tuple[float, float, float, float], ...] = (
     (0, 19.4, -5.3, 22.6), (5, 9.7, -5.1, 20.3), (10, 3.7, -5.1, 19.7), (15, 2.5, -5.5, 19.8),
     (20, 3.2, -5.9, 20.4), (25, 3.8, -6.3, 20.7), (30, 4.9, -6.5, 20.9), (35, 5.3, -6.3, 20.4),
     (40, 5.9, -5.9, 19.8), (45, 8.4, -4.5, 18.8), (50, 9.8, -3.3, 17.9), (55, 10.3, -3.4, 17.8),
