@@ -35,7 +35,8 @@ AIM_MARGIN_CM = 0.05  # deep inside, vertices land this far beyond the clearance
 BAND_CM = 0.7  # the push fades out this far beyond the clearance
 SPIKE_STRETCH = 2.0  # 3D ÷ 2D length of an edge beyond which it counts as overstretched
 SPIKE_SLACK_CM = 0.5  # ... and by more than this, so millimetre edges are not flagged
-REPAIR_PASSES = 4  # spike repair passes (a spike a few vertices wide needs more than one)
+REPAIR_PASSES = 8  # spike repair passes (a spike a few vertices wide needs more than one)
+SPIKE_MEDIAN_FACTOR = 3.5  # an edge this many median edges long is a spike unless 2D says so
 
 
 @dataclass
@@ -294,7 +295,11 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
     if rest is None:
         d2 = uv[e[:, 0]] - uv[e[:, 1]]
         rest = np.sqrt(np.einsum("ij,ij->i", d2, d2))
-    limit = (stretch * np.asarray(rest, dtype=np.float64) + slack) ** 2
+    rest = np.asarray(rest, dtype=np.float64)
+    # Overstretched: beyond `stretch` × its pattern length, or (the max-edge rule) beyond
+    # SPIKE_MEDIAN_FACTOR × the median pattern edge while stretched by a quarter or more.
+    limit = np.minimum(stretch * rest + slack,
+                       np.maximum(SPIKE_MEDIAN_FACTOR * np.median(rest), 1.25 * rest + slack)) ** 2
     fixed = np.zeros(n, dtype=bool)
     deg = src = dst = None
     # A spike often spans a few vertices (one bad texel feeds four bilinear lookups): each
