@@ -92,4 +92,4 @@ def test_import_needs_the_model(make_window, tmp_path):
 
     w = make_window(model_factory=missing)
     assert not w.import_file(tmp_path / "x.png", "photo")
-    assert "needs the NSM model" in w.last_message
+    assert "needs the garment model" in w.last_message

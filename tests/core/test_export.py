@@ -238,3 +238,41 @@ def test_nsm_export_writes_dxf_without_the_model(tmp_path, capsys):
     out = tmp_path / "dress.dxf"
     assert main(["export", str(src), "--out", str(out)]) == 0
     assert set(read_dxf_pieces(out)) == set(templates.default_pattern("dress").panels)
+
+
+BLENDER_CHECK = """
+import json, sys
+import bpy
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.import_scene.gltf(filepath=sys.argv[1])
+objs = list(bpy.context.scene.objects)
+pts = [o.matrix_world @ v.co for o in objs if o.type == "MESH" for v in o.data.vertices]
+size = [max(p[i] for p in pts) - min(p[i] for p in pts) for i in range(3)]
+print(json.dumps({"roots": [o.name for o in objs if o.parent is None],
+                  "meshes": sorted(o.name for o in objs if o.type == "MESH"), "size": size}))
+"""
+
+
+def _blender_python() -> str | None:
+    """A Python with the `bpy` wheel: this one, or $NSM_BPY_PYTHON (bpy is 1.6 GB, so the
+    project does not install it)."""
+    import importlib.util
+    import sys
+
+    if importlib.util.find_spec("bpy") is not None:
+        return sys.executable
+    return os.environ.get("NSM_BPY_PYTHON") or None
+
+
+@pytest.mark.skipif(_blender_python() is None, reason="no Python with the bpy wheel")
+def test_blender_opens_the_glb_as_one_garment_at_true_size(shipped_meshes, tmp_path):
+    readout = shipped_meshes["tee"]
+    path = tmp_path / "tee.glb"
+    export_glb(readout, path)
+    out = subprocess.run([_blender_python(), "-c", BLENDER_CHECK, str(path)],
+                         capture_output=True, text=True, timeout=300)
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["roots"] == ["garment"]
+    assert got["meshes"] == sorted(readout.panel_names)
+    cm = np.ptp(readout.mesh.vertices, axis=0)  # y up in glTF, z up in Blender
+    assert sorted(got["size"]) == pytest.approx(sorted(cm / 100.0), rel=1e-3)
