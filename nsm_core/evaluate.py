@@ -32,6 +32,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import trimesh
@@ -40,6 +41,9 @@ from . import metrics
 from .data.dataset import select_records
 from .readout import ReadoutMesh, readout
 from .templates import BASE_TYPES, TEMPLATE_TYPES, UNSEEN_TYPES
+
+if TYPE_CHECKING:
+    from .model.losses import LossWeights
 
 CATEGORIES: tuple[str, ...] = ("t-shirt", "jacket", "dress", "skirt", "jumpsuit", "pants")
 logger = logging.getLogger(__name__)
@@ -206,7 +210,7 @@ def evaluate_garment(model, garment, sources: Sequence[str] = MASK_SOURCES,
     return res
 
 
-def _nanmean(values: list[float]) -> float | None:
+def _nanmean(values: list[float | None]) -> float | None:
     a = np.asarray([v for v in values if v is not None], dtype=np.float64)
     a = a[np.isfinite(a)]
     return float(a.mean()) if len(a) else None
@@ -221,16 +225,16 @@ def aggregate(scores: list[GarmentScore], source: str) -> dict:
     for k in METRICS + ("chamfer_points",) + SURFACE_CHECKS:
         out[k] = _nanmean([s.scores[source].get(k) for s in have])
     for k in SURFACE_CHECKS:
-        vals = [s.scores[source].get(k) for s in have]
-        vals = [x for x in vals if x is not None and math.isfinite(x)]
+        vals = [x for s in have if (x := s.scores[source].get(k)) is not None
+                and math.isfinite(x)]
         out[k + "_max"] = float(max(vals)) if vals else None
     edges = [s.scores[source].get("max_edge_ratio") for s in have]
     out["max_edge_over_4"] = int(sum(1 for x in edges if x is not None and x > 4.0))
     gaps = np.concatenate([s.gaps[source] for s in have]) if have else np.zeros(0)
     out["seam_median"] = float(np.median(gaps)) if len(gaps) else None
     out["seam_p95"] = float(np.percentile(gaps, 95)) if len(gaps) else None
-    raw = [s.raw_gaps.get(source, s.gaps[source]) for s in have]
-    raw = np.concatenate(raw) if raw else np.zeros(0)
+    raw_each = [s.raw_gaps.get(source, s.gaps[source]) for s in have]
+    raw = np.concatenate(raw_each) if raw_each else np.zeros(0)
     out["seam_raw_median"] = float(np.median(raw)) if len(raw) else None
     out["seam_raw_p95"] = float(np.percentile(raw, 95)) if len(raw) else None
     out["nan_vertices"] = int(sum(s.scores[source]["nan_vertices"] for s in have))
@@ -388,7 +392,7 @@ def format_table(report: dict, title: str = "") -> str:
 
 # ---- Table 4: the loss ablation --------------------------------------------------------
 
-def ablation_rows() -> list[tuple[str, str, object]]:
+def ablation_rows() -> list[tuple[str, str, LossWeights]]:
     """(folder, label, LossWeights) of Table 4's four rows: L_rec; + L_inn; + L_int; + L_nor."""
     from .model.losses import LossWeights
 

@@ -74,8 +74,15 @@ def torso_loop(mesh: trimesh.Trimesh, y: float) -> np.ndarray | None:
     return best
 
 
-def _girth(loop: np.ndarray) -> float:
-    return hull_perimeter(loop[:, [0, 2]])
+def _girth(loop: np.ndarray | None) -> float:
+    return hull_perimeter(_section(loop)[:, [0, 2]])
+
+
+def _section(loop: np.ndarray | None) -> np.ndarray:
+    """A torso loop that must exist (heights between crotch and armpits always cut one)."""
+    if loop is None:
+        raise ValueError("the body mesh has no torso section at this height")
+    return loop
 
 
 def _round(x: float) -> float:
@@ -94,7 +101,8 @@ def _section_summary(mesh: trimesh.Trimesh, y: float) -> dict[str, float]:
     }
 
 
-def limb_girth(mesh: trimesh.Trimesh, origin: np.ndarray, axis: np.ndarray) -> float:
+def limb_girth(mesh: trimesh.Trimesh, origin: np.ndarray,
+               axis: np.ndarray | list[float]) -> float:
     """Girth (cm) of the limb loop nearest `origin` (3,) cm in the plane normal to `axis` (3,)."""
     axis = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
     loops = section_loops(mesh, origin, axis)
@@ -138,12 +146,12 @@ def measure_body(mesh: trimesh.Trimesh, joints: dict[str, np.ndarray], step: flo
     # Hip: the seat, where the buttocks reach furthest back in the 25 cm above the crotch
     # (the widest girth sits lower, across the upper thighs, and is reported apart).
     m = gy < crotch + 25.0
-    back = np.array([torso_loop(mesh, y)[:, 2].min() for y in gy[m]])
+    back = np.array([_section(torso_loop(mesh, y))[:, 2].min() for y in gy[m]])
     hip_y = float(gy[m][np.argmin(back)])
     widest_y = float(gy[m][np.argmax(gv[m])])
     # Chest: bust point, the most forward point of the torso between hips and armpits.
     m = (gy > hip_y + 20.0) & (gy < armpit - 1.0)
-    front = np.array([torso_loop(mesh, y)[:, 2].max() for y in gy[m]])
+    front = np.array([_section(torso_loop(mesh, y))[:, 2].max() for y in gy[m]])
     chest_y = float(gy[m][np.argmax(front)])
     # Waist: narrowest girth between hip and chest.
     m = (gy > hip_y + 5.0) & (gy < chest_y - 5.0)

@@ -16,6 +16,7 @@ import traceback
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -146,7 +147,8 @@ def simulate_garment(garment_type: str, index: int, seed: int, edge_length: floa
         res = drape_pattern(pattern, body=st["body"], config=cfg, edge_length=edge_length,
                             signed_distance=st["sdf"], thresholds=thresholds)
         first_si = None
-        if profile != "v1" and needs_self_contact_retry(res.quality):
+        if (profile != "v1" and res.quality is not None
+                and needs_self_contact_retry(res.quality)):
             first_si = res.quality.figures.get("self_intersections")
             cfg = dataclasses.replace(cfg, self_collision=True)
             res = drape_pattern(pattern, body=st["body"], config=cfg, edge_length=edge_length,
@@ -255,8 +257,8 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
     sim_seconds = plan.sim_seconds
     if not v2 and sim_seconds is None:
         sim_seconds = 2.0
-    settings = {"seed": plan.seed, "edge_length": plan.edge_length, "sim_seconds": sim_seconds,
-                "shard_size": plan.shard_size}
+    settings: dict[str, Any] = {"seed": plan.seed, "edge_length": plan.edge_length,
+                                "sim_seconds": sim_seconds, "shard_size": plan.shard_size}
     if v2:
         settings["profile"] = plan.profile
     info_path = plan.out / "build.json"

@@ -54,7 +54,7 @@ def bake_panel_maps(uv_texel: np.ndarray, faces: np.ndarray, positions: np.ndarr
             v = interp(centres[:, 0], centres[:, 1])
             vals[:, k] = np.ma.filled(v, np.nan)
         out.append(vals.reshape(res, res, 3))
-    covered = (tri_id >= 0).reshape(res, res)
+    covered = (np.asarray(tri_id) >= 0).reshape(res, res)
     need = mask & ~covered
     if need.any() and covered.any():
         _, (ri, ci) = ndimage.distance_transform_edt(~covered, return_indices=True)
