@@ -286,6 +286,7 @@ def drape_pattern(pattern: SewingPattern, body=None, init_mesh=None,
     sdf = signed_distance
     if sdf is None:
         sdf = MeshSignedDistance.from_trimesh(body)
+    start: np.ndarray | None
     if isinstance(init_mesh, (str, os.PathLike)):
         start = load_init_mesh(init_mesh, box)
     else:

@@ -132,9 +132,9 @@ def cmd_coverage(args: argparse.Namespace) -> int:
                 continue
             for sp, c in r["spaces"].items():
                 worst = max(c["groups"].items(), key=lambda kv: kv[1]["outline_p95_cm"],
-                            default=(None, None))
+                            default=None)
                 where = (f"; worst group {worst[0]} {worst[1]['outline_p95_cm']:.2f} cm"
-                         if worst[0] else "")
+                         if worst else "")
                 print(f"{r['file']}: {sp}: {'inside' if c['inside'] else 'OUTSIDE'} "
                       f"(outline p95 {c['outline_p95_cm']:.2f} cm, score {c['score']:.2f}"
                       f"{where})")
