@@ -146,3 +146,11 @@ def test_physics_progress_is_determinate_from_the_start(make_window, qtbot):
     assert w.progress.maximum() == 1000  # never the indeterminate busy bar
     qtbot.waitUntil(lambda: w.session.drape_job is None, timeout=MESH_TIMEOUT_MS)
     assert values and values[0] > 0 and values == sorted(values)
+
+
+def test_symmetric_editing_says_when_the_partner_is_no_mirror_image(make_window, qtbot):
+    w = make_window()
+    wait_mesh(qtbot, w, lambda: drag(w, HandleKey("lfsleeve", 1), (5.0, 5.0)))
+    w.symmetric_action.setChecked(True)
+    wait_mesh(qtbot, w, lambda: drag(w, HandleKey("rfsleeve", 1), (1.0, 0.0)))
+    assert "not mirrored" in w.last_message and "lfsleeve" in w.last_message
