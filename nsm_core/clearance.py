@@ -85,7 +85,7 @@ class GridField:
         """(signed distance (N,) cm, its gradient (N, 3) inside the grid box or None);
         NaN for non-finite points (a broken prediction is left for the caller to see)."""
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        broken = ~np.isfinite(p).all(axis=1)
+        broken = np.asarray(~np.isfinite(p).all(axis=1))
         if broken.any():
             p = np.where(broken[:, None], self.origin, p)
         c = np.clip(p, self.origin, self._upper)
@@ -133,6 +133,7 @@ def _query(sdf, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if isinstance(sdf, GridField):
         d, g = sdf.query(p, gradient=True)
+        assert g is not None  # asked for
     else:
         h = 0.5 * float(getattr(sdf, "spacing", 1.0))
         n = len(p)
@@ -323,6 +324,7 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
             share = bad_deg / np.maximum(deg, 1)
             outlier[np.where(share[cand[:, 0]] >= share[cand[:, 1]], cand[:, 0],
                              cand[:, 1])] = True
+        assert src is not None and dst is not None and groups is not None  # set above
         done = _rebuild(v, uv, outlier, src, dst)
         if not done.any():
             break

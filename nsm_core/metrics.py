@@ -168,20 +168,20 @@ def crossing_edges(mesh: trimesh.Trimesh, eps: float = 1e-6) -> tuple[np.ndarray
     small_e, big_e = np.nonzero(half <= r_edge)[0], np.nonzero(half > r_edge)[0]
     near = cKDTree(mid[small_e]).sparse_distance_matrix(
         cKDTree(centre[small_f]), r_edge + r_face + eps, output_type="ndarray")
-    ei, fi = [small_e[near["i"]]], [small_f[near["j"]]]
+    ei_parts, fi_parts = [small_e[near["i"]]], [small_f[near["j"]]]
     if len(big_e):
         q, h = _flatten_hits(cKDTree(centre[small_f]).query_ball_point(
             mid[big_e], half[big_e] + r_face + eps))
-        ei.append(big_e[q])
-        fi.append(small_f[h])
+        ei_parts.append(big_e[q])
+        fi_parts.append(small_f[h])
     if len(big_f):
         q, h = _flatten_hits(cKDTree(mid[small_e]).query_ball_point(
             centre[big_f], radius[big_f] + r_edge + eps))
-        ei.append(small_e[h])
-        fi.append(big_f[q])
-        ei.append(np.repeat(big_e, len(big_f)))
-        fi.append(np.tile(big_f, len(big_e)))
-    ei, fi = np.concatenate(ei), np.concatenate(fi)
+        ei_parts.append(small_e[h])
+        fi_parts.append(big_f[q])
+        ei_parts.append(np.repeat(big_e, len(big_f)))
+        fi_parts.append(np.tile(big_f, len(big_e)))
+    ei, fi = np.concatenate(ei_parts), np.concatenate(fi_parts)
     if len(ei) == 0:
         return v, np.zeros((0, 2), np.int64)
     # (the four sets are disjoint) — keep pairs whose bounding balls really meet

@@ -81,7 +81,8 @@ class ReadoutMesh:
 @lru_cache(maxsize=8)
 def _texel_grid(res: int) -> tuple[np.ndarray, np.ndarray]:
     """(R, R) int row and column index grids."""
-    return np.mgrid[0:res, 0:res]
+    rows, cols = np.mgrid[0:res, 0:res]
+    return rows, cols
 
 
 @dataclass(frozen=True)
@@ -217,7 +218,8 @@ def _panel_mesh(pattern: SewingPattern, name: str, frame: SlotFrame, mask: np.nd
     each edge's samples (start..end inclusive)."""
     panel = pattern.panels[name]
     res = mask.shape[0]
-    boundary, edge_idx = [], []
+    boundary: list[np.ndarray] = []
+    edge_idx: list[np.ndarray] = []
     for i, e in enumerate(panel.edges):
         pts = sample_edge(panel, e, counts[EdgeRef(name, i)])
         start = sum(len(b) for b in boundary)
@@ -479,6 +481,6 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
                                         rest=np.concatenate(all_rest))
     mesh = trimesh.Trimesh(vertices=V, faces=F, process=False)
     if normals is not None:
-        mesh.vertex_normals = normals
+        mesh.vertex_normals = normals  # type: ignore[method-assign]  # (trimesh: a settable cache)
     return ReadoutMesh(mesh, np.concatenate(pid), np.concatenate(sid), UV, P, names, raw_gaps,
                        normals, report)

@@ -86,6 +86,13 @@ def _write_npz(path: Path, arrays: dict[str, Any]) -> None:
         np.savez_compressed(f, **arrays)
 
 
+def _baked(a: np.ndarray | None) -> np.ndarray:
+    """A map bake_garment made (it always bakes normals for dataset garments)."""
+    if a is None:
+        raise ValueError("a slot was baked without its normal map")
+    return a
+
+
 def bake_item(garment, res: int, frames: dict[str, SlotFrame], k: int = STITCH_SAMPLES,
               reg: Registry | None = None) -> dict[str, np.ndarray]:
     """Cache arrays of one dataset Garment (pattern, positions, box) at resolution `res`."""
@@ -109,7 +116,7 @@ def bake_item(garment, res: int, frames: dict[str, SlotFrame], k: int = STITCH_S
         "slots": np.array([order[s] for s in slots], dtype=np.int64),
         "mask": np.stack([maps[s].mask for s in slots]),
         "position": np.stack([maps[s].position for s in slots]).astype(np.float32),
-        "normal": np.stack([maps[s].normal for s in slots]).astype(np.float32),
+        "normal": np.stack([_baked(maps[s].normal) for s in slots]).astype(np.float32),
         "stitch_slots": st_slots,
         "stitch_uv": st_uv,
     }

@@ -43,7 +43,7 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
@@ -146,7 +146,7 @@ class GPGTemplate:
 # ---------------------------------------------------------------- reading
 
 
-def _is_number(x: Any) -> bool:
+def _is_number(x: Any) -> TypeGuard[float]:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
@@ -228,7 +228,7 @@ def _read_parameter(name: str, d: Any, pattern: SewingPattern, scale: float
                             f"got {ptype!r}")
     value, rng = d.get("value"), d.get("range")
     vector = isinstance(value, list)
-    if vector:
+    if isinstance(value, list):
         if ptype != "curve" or len(value) != 2 or not all(map(_is_number, value)):
             raise TemplateError(f"{what}: only a curve takes a list value, of two numbers")
         if not (isinstance(rng, list) and len(rng) == 2):
@@ -241,7 +241,8 @@ def _read_parameter(name: str, d: Any, pattern: SewingPattern, scale: float
     # Additive values are lengths in the file's units; multiplicative ones are unitless.
     k = scale if ptype == "additive_length" else 1.0
     ranges = tuple((lo * k, hi * k) for lo, hi in ranges)
-    current: Value = [float(v) for v in value] if vector else float(value) * k
+    current: Value = ([float(v) for v in value] if isinstance(value, list)
+                      else float(value) * k)
     infl = _read_influences(d.get("influence"), what, pattern, curve=ptype == "curve")
     return GPGParameter(name, ptype, ranges, infl, vector), current
 
