@@ -102,12 +102,14 @@ def wait_for(app, cond, timeout: float = 60.0) -> bool:
 
 
 def hem_corner(window):
-    """A hem corner handle of the current pattern (the lowest vertex of the first torso
-    piece the model knows) and its view position."""
+    """A hem corner handle of the current pattern (the lowest vertex of the largest piece
+    the model knows: a front, back or skirt panel) and its view position."""
     from nsm_core.pattern.edit import HandleKey
+    from nsm_core.pattern.geometry import signed_area
 
     doc = window.doc
-    name = next(n for n in doc.pattern.panels if n in doc.slots)
+    name = max((n for n in doc.pattern.panels if n in doc.slots),
+               key=lambda n: abs(signed_area(doc.pattern.panels[n].vertices)))
     v = doc.pattern.panels[name].vertices
     key = HandleKey(name, int(np.argmin(v[:, 1] + 1e-3 * v[:, 0])))
     view = window.pattern_view
