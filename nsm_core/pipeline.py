@@ -116,6 +116,7 @@ class GarmentModel:
             if not view.encodable:
                 raise view.error()
             if not view.direct:
+                assert view.slot_pattern is not None  # an encodable view has one
                 res = self.mesh(view.slot_pattern, template, masks)
                 res.readout = view.split_back(res.readout)
                 res.pattern = source
