@@ -28,7 +28,8 @@ from nsm_core.readout import ReadoutMesh
 BODY_COLOR = "#d9cfc7"
 SEAM_COLOR = "#202020"
 POLISH_MS = 250  # after the last new mesh, one full-resolution, anti-aliased render
-DRAFT_SCALE = 0.5  # while meshes keep coming, render at this fraction of the pixels' side
+DRAFT_BUDGET_MS = 30.0  # a draft render aims at this; its scale adapts (cost ~ scale²)
+DRAFT_SCALES = (0.35, 1.0)  # the draft's fraction of the pixels' side, lowest and highest
 _SEAM_JUMP = 3.0  # seam polyline breaks where consecutive samples are this × median apart
 
 
@@ -82,10 +83,11 @@ class Viewport(QWidget):
         self.plotter.set_background("#eef0f3", top="#ffffff")
         self.plotter.enable_anti_aliasing("fxaa")
         # Software GL is fill-bound (a render costs ~ its pixel count) and FXAA is one more
-        # full-screen pass: a new mesh renders as a draft (half the width and height,
-        # scaled up by the blit, no FXAA); once the meshes stop coming the view is
-        # polished at full resolution with FXAA.
+        # full-screen pass: a new mesh renders as a draft (a fraction of the width and
+        # height that keeps it near DRAFT_BUDGET_MS, scaled up by the blit, no FXAA);
+        # once the meshes stop coming the view is polished at full resolution with FXAA.
         self._draft = False
+        self._draft_scale = 0.5
         self._polish = QTimer(self)
         self._polish.setSingleShot(True)
         self._polish.setInterval(POLISH_MS)
@@ -179,7 +181,9 @@ class Viewport(QWidget):
             self._seams_actor.SetVisibility(self._seams_visible and self._seams.n_points > 0)
         self._has_mesh = True
         self._set_draft(True)
+        t1 = time.perf_counter()
         self.render_now()
+        self._adapt_draft((time.perf_counter() - t1) * 1e3)
         self.last_show_ms = (time.perf_counter() - t0) * 1e3
         self._polish.start()
         self.mesh_shown.emit()
@@ -190,19 +194,28 @@ class Viewport(QWidget):
         self.renders += 1
         self.plotter.render()
 
+    def _adapt_draft(self, render_ms: float) -> None:
+        """Next draft's scale: as large as keeps a render near DRAFT_BUDGET_MS (a fast
+        machine drafts at full resolution, a loaded software-GL one at a third)."""
+        lo, hi = DRAFT_SCALES
+        want = self._draft_scale * (DRAFT_BUDGET_MS / max(render_ms, 1.0)) ** 0.5
+        self._draft_scale = float(min(max(0.5 * (self._draft_scale + want), lo), hi))
+
     def _set_draft(self, on: bool) -> None:
-        """Render at DRAFT_SCALE without FXAA (on), or at full resolution with it."""
-        if on == self._draft:
+        """Render at the draft scale without FXAA (on), or at full resolution with it."""
+        if on == self._draft and not on:
             return
         self._draft = on
         widget = self.plotter.interactor
         rw = self.plotter.render_window
         dpr = widget.devicePixelRatioF()
-        s = DRAFT_SCALE if on else 1.0
+        s = self._draft_scale if on else 1.0
         w = max(1, round(widget.width() * dpr * s))
         h = max(1, round(widget.height() * dpr * s))
         iren = rw.GetInteractor()
-        if iren is not None:
+        if tuple(rw.GetSize()) == (w, h):
+            pass
+        elif iren is not None:
             iren.UpdateSize(w, h)
         else:
             rw.SetSize(w, h)
