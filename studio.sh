@@ -56,9 +56,11 @@ case "${1:-run}" in
     # What CI checks before the tests: import contracts, ruff, mypy (config in pyproject.toml).
     shift || true
     setup_python
-    "$VENV/bin/lint-imports"
-    "$VENV/bin/ruff" check .
-    "$VENV/bin/mypy"
+    rc=0
+    "$VENV/bin/lint-imports" || rc=1
+    "$VENV/bin/ruff" check . || rc=1
+    "$VENV/bin/mypy" || rc=1
+    exit $rc
     ;;
   run)
     shift || true
