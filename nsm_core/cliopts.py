@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import argparse
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
 
 def parse_types(spec: str, command: str) -> list[str]:
     """Template types for a `--types`/`--type` option; exits naming the command on a bad one."""
@@ -11,3 +16,21 @@ def parse_types(spec: str, command: str) -> list[str]:
         return resolve_types(spec)
     except TemplateError as exc:
         raise SystemExit(f"{command}: {exc}") from None
+
+
+def run_training(command: str, train: Callable[..., dict], cfg: object,
+                 args: argparse.Namespace) -> tuple[dict, dict] | None:
+    """Run `train(cfg, progress=...)` for a training command: says first when --no-resume
+    will overwrite RUN's checkpoint, prints a failure as one `error:` line and returns None;
+    else (its result, the last history row or {})."""
+    from .errors import NSMError
+
+    if args.resume is False and (Path(args.out) / "checkpoint.pt").is_file():
+        print(f"{command}: {args.out} has a checkpoint; --no-resume starts over and "
+              "overwrites it", file=sys.stderr)
+    try:
+        out = train(cfg, progress=not args.no_progress)
+    except (NSMError, ValueError) as exc:  # DatasetError and ModelFileError are NSMErrors
+        print(f"error: {exc}", file=sys.stderr)
+        return None
+    return out, (out["history"][-1] if out["history"] else {})

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -44,14 +42,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 def cmd_train(args: argparse.Namespace) -> int:
     """Run the training; prints one line per epoch and a final summary."""
-    from ..data.shards import DatasetError
-    from ..errors import NSMError
+    from ..cliopts import run_training
     from .losses import LossWeights
     from .train import TrainConfig, train
 
-    if args.resume is False and (Path(args.out) / "checkpoint.pt").is_file():
-        print(f"nsm train: {args.out} has a checkpoint; --no-resume starts over and "
-              "overwrites it", file=sys.stderr)
     cfg = TrainConfig(data=args.data, out=args.out, res=args.res, epochs=args.epochs,
                       batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads,
                       frames=args.frames, resume=args.resume, max_steps=args.max_steps,
@@ -59,12 +53,10 @@ def cmd_train(args: argparse.Namespace) -> int:
                              else tuple(t.strip() for t in args.types.split(","))),
                       weights=LossWeights(args.w_rec, args.w_inn, args.w_int, args.w_nor),
                       encoder=args.encoder, init=args.init, lr_schedule=args.lr_schedule)
-    try:
-        out = train(cfg, progress=not args.no_progress)
-    except (NSMError, DatasetError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    done = run_training("nsm train", train, cfg, args)
+    if done is None:
         return 1
-    last = out["history"][-1] if out["history"] else {}
+    out, last = done
     print(f"{out['run']}: {out['epochs']} epochs; last train loss "
           f"{last.get('train_total', float('nan')):.4f}")
     return 0

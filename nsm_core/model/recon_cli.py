@@ -60,22 +60,16 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _train(args, run, cfg_cls, **extra) -> int:
-    from ..data.shards import DatasetError
-    from ..errors import NSMError
+    from ..cliopts import run_training
 
-    if args.resume is False and (Path(args.out) / "checkpoint.pt").is_file():
-        print(f"{args.out} has a checkpoint; --no-resume starts over and overwrites it",
-              file=sys.stderr)
     cfg = cfg_cls(data=args.data, out=args.out, epochs=args.epochs, batch=args.batch,
                   lr=args.lr, seed=args.seed, threads=args.threads, resume=args.resume,
                   max_steps=args.max_steps, limit=args.limit, types=args.types,
                   model=args.model, **extra)
-    try:
-        out = run(cfg, progress=not args.no_progress)
-    except (NSMError, DatasetError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    done = run_training(f"nsm {args.command}", run, cfg, args)
+    if done is None:
         return 1
-    last = out["history"][-1] if out["history"] else {}
+    out, last = done
     print(f"{out['run']}: {out['epochs']} epochs on {out['n_train']} garments; last test "
           f"L1 {last.get('test_l1', float('nan')):.4f}, presence "
           f"{last.get('test_presence_acc', float('nan')):.3f}")
