@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .geometry import euler_from_matrix, panel_normal, rotation_matrix
+from .geometry import euler_from_matrix, panel_normal, panel_outline, place_points, rotation_matrix
 from .model import SewingPattern
 
 # Our templates lay the side-neck point (shoulder seam meets neckline) this far above the
@@ -47,11 +47,13 @@ class PlacementCorrection:
     anchor_from_cm: float | None
     anchor_to_cm: float | None
     notes: tuple[str, ...] = field(default_factory=tuple)
+    sleeve_turn_deg: tuple[tuple[str, float], ...] = ()
 
     @property
     def moved(self) -> bool:
-        """True when the pattern was turned or shifted."""
-        return self.up_axis != "y" or float(np.linalg.norm(self.translation)) > 0.0
+        """True when the pattern was turned or shifted (sleeves included)."""
+        return (self.up_axis != "y" or float(np.linalg.norm(self.translation)) > 0.0
+                or bool(self.sleeve_turn_deg))
 
     def to_json(self) -> dict:
         """A JSON-ready dict (cm)."""
@@ -63,6 +65,7 @@ class PlacementCorrection:
                 "translation_cm": [round(v, 3) for v in self.translation],
                 "anchor": self.anchor, "anchor_from_cm": cm(self.anchor_from_cm),
                 "anchor_to_cm": cm(self.anchor_to_cm),
+                "sleeve_turn_deg": {k: round(v, 2) for k, v in self.sleeve_turn_deg},
                 "moved": self.moved, "notes": list(self.notes)}
 
 
@@ -143,7 +146,50 @@ def normalise_placement(pattern: SewingPattern, landmarks: dict | None = None
         notes.append(f"moved by ({shift[0]:.1f}, {shift[1]:.1f}, {shift[2]:.1f}) cm: "
                      f"{'side-neck point' if anchor == 'side_neck' else 'waistline'} "
                      f"{frm:.1f} → {to:.1f} cm")
+    turns = _level_sleeves(out, roles)
+    for side, deg in turns:
+        notes.append(f"{side} sleeve turned {deg:+.0f}° about its armhole onto the T-pose arm")
     return out, PlacementCorrection(src.get("units_in_meter"), bool(src.get("units_inferred")),
                                     up, (float(shift[0]), float(shift[1]), float(shift[2])),
-                                    anchor, frm, to,
-                                    tuple(notes))
+                                    anchor, frm, to, tuple(notes), turns)
+
+
+# Sleeves cut for an arm this far off our T-pose arm (GarmentCode's A-pose: 40–50°) are
+# turned onto it; closer ones drape onto it as they are.
+SLEEVE_TURN_MIN_DEG = 10.0
+SLEEVE_TURN_MAX_DEG = 80.0
+
+
+def _level_sleeves(pattern: SewingPattern, roles) -> tuple[tuple[str, float], ...]:
+    """Turn each arm's sleeve panels about the z axis through their armhole so that the
+    sleeve runs along our T-pose arm (+x for the wearer's left, −x for the right);
+    in place. Returns (side, degrees) for each sleeve turned."""
+    from .geometry import sample_edge
+
+    torso = {n for n, r in roles.items() if r.role == "torso"}
+    done = []
+    for side, target in (("left", 0.0), ("right", np.pi)):
+        arm = [n for n, r in roles.items() if r.role == "sleeve" and r.lr == side]
+        hole = []
+        for s in pattern.stitches:
+            for a, b in ((s.a, s.b), (s.b, s.a)):
+                if a.panel in arm and b.panel in torso:
+                    p = pattern.panels[a.panel]
+                    hole.append(place_points(p, sample_edge(p, p.edges[a.edge], 9)))
+        if not arm or not hole:
+            continue
+        pivot = np.concatenate(hole).mean(0)
+        centre = np.concatenate([place_points(q, panel_outline(q, 8))
+                                 for q in (pattern.panels[n] for n in arm)]).mean(0)
+        d = centre - pivot
+        turn = float((target - np.arctan2(d[1], d[0]) + np.pi) % (2 * np.pi) - np.pi)
+        if not SLEEVE_TURN_MIN_DEG <= abs(np.degrees(turn)) <= SLEEVE_TURN_MAX_DEG:
+            continue
+        c, s_ = np.cos(turn), np.sin(turn)
+        rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+        for n in arm:
+            p = pattern.panels[n]
+            p.rotation = euler_from_matrix(rz @ rotation_matrix(p.rotation))
+            p.translation = pivot + rz @ (p.translation - pivot)
+        done.append((side, float(np.degrees(turn))))
+    return tuple(done)

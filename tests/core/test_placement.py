@@ -10,7 +10,7 @@ import pytest
 from nsm_core import templates
 from nsm_core.body import body_landmarks
 from nsm_core.pattern.cli import pattern_info
-from nsm_core.pattern.geometry import euler_from_matrix, rotation_matrix
+from nsm_core.pattern.geometry import euler_from_matrix, place_points, rotation_matrix
 from nsm_core.pattern.io import load_pattern
 from nsm_core.pattern.placement import normalise_placement
 from nsm_core.slots.roles import placed_vertices
@@ -101,3 +101,33 @@ def test_info_json_reports_slots_reasons_and_placement(korosteleva):
     early = pattern_info(load_pattern(korosteleva / "early_format" / "tee_80361bf.json"))
     assert early["placement"]["units_inferred"] and early["placement"]["units_in_meter"] == 300
     assert any("units_in_meter" in w for w in early["warnings"])
+
+
+def test_a_poses_sleeves_are_turned_onto_the_t_pose_arms():
+    # Our tee with both sleeves swung 45° down about their armholes (an A-pose cut, as
+    # GarmentCode's are) comes back with its sleeves along the arms.
+    from nsm_core.pattern.geometry import sample_edge
+    from nsm_core.slots.roles import panel_roles
+
+    p = templates.default_pattern("tee")
+    roles = panel_roles(p)
+    down = p.copy()
+    for side, sign in (("left", -1.0), ("right", 1.0)):
+        arm = [n for n, r in roles.items() if r.role == "sleeve" and r.lr == side]
+        hole = [place_points(p.panels[a.panel],
+                             sample_edge(p.panels[a.panel], p.panels[a.panel].edges[a.edge], 9))
+                for s in p.stitches for a, b in ((s.a, s.b), (s.b, s.a))
+                if a.panel in arm and roles[b.panel].role == "torso"]
+        pivot = np.concatenate(hole).mean(0)
+        a = np.radians(45.0 * sign)
+        rz = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1.0]])
+        for n in arm:
+            q = down.panels[n]
+            q.rotation = euler_from_matrix(rz @ rotation_matrix(q.rotation))
+            q.translation = pivot + rz @ (q.translation - pivot)
+    out, c = normalise_placement(down)
+    # Our sleeves sit 1.5° off horizontal about their armhole centre: that stays.
+    assert dict(c.sleeve_turn_deg) == pytest.approx({"left": 45.0, "right": -45.0}, abs=2.5)
+    a, b = placed_vertices(out), placed_vertices(p)
+    for n in p.panels:
+        np.testing.assert_allclose(a[n], b[n], atol=1.5)
