@@ -126,15 +126,20 @@ def _child_main(conn, cancel_flag) -> None:
                 body = load_body(kind="collision")
                 rep.send(0.08, "building the collision field")
                 sdf = MeshSignedDistance.from_trimesh(body)
-            rep.send(SETUP_SHARE, "meshing the panels")
+            rep.send(0.12, "meshing the panels")
+            start = None
+            if init is not None:  # the live preview's mesh, mapped onto the cloth mesh
+                start = init_from_readout(build_box_mesh(pattern), init)
+            rep.send(SETUP_SHARE, "setting up the solver")
             rep.creep()
-            res = drape_pattern(pattern, body=body, init_mesh=init, sim_seconds=seconds,
+            res = drape_pattern(pattern, body=body, init_mesh=start, sim_seconds=seconds,
                                 signed_distance=sdf, progress=progress,
                                 cancel=cancel_flag.is_set)
-            rep.send(1.0, "quality checked")
             q = res.quality
-            conn.send(("done", np.asarray(res.positions), float(res.wall_seconds),
-                       float(res.sim_seconds), None if q is None else bool(q)))
+            mesh = readout_from_box(res.box, res.positions)
+            rep.send(1.0, "quality checked")
+            conn.send(("done", mesh, float(res.wall_seconds), float(res.sim_seconds),
+                       None if q is None else bool(q)))
         except DrapeCancelled:
             conn.send(("cancelled",))
         except Exception as exc:  # noqa: BLE001 - reported to the editor, never fatal
@@ -161,10 +166,11 @@ class DrapeServer:
         self._proc.start()
         child.close()
 
-    def run(self, kind: str, pattern: SewingPattern, init: np.ndarray | None, seconds: float,
+    def run(self, kind: str, pattern: SewingPattern, init: ReadoutMesh | None, seconds: float,
             progress: Callable[[float, str], None], cancelled: Callable[[], bool]) -> tuple:
-        """Drape in the child (`kind` 'drape', or 'physics' for the physics path); returns
-        its ('done', positions, wall, sim, quality) or ('physics', readout, info) reply.
+        """Drape in the child (`kind` 'drape' from `init`, the live preview's ReadoutMesh or
+        None, or 'physics' for the physics path); returns its ('done', ReadoutMesh, wall,
+        sim, quality) or ('physics', ReadoutMesh, info) reply.
         Raises DrapeCancelled (within ~1 s of `cancelled()`) or NSMError."""
         with self._lock:
             self._ensure()
@@ -278,20 +284,19 @@ class DrapeJob:
             if self.physics_path:
                 self._emit("done", self._physics_path())
                 return
-            box = build_box_mesh(self._pattern)
-            init = None if self._start is None else init_from_readout(box, self._start)
             if self._drape is not None:
+                box = build_box_mesh(self._pattern)
+                init = None if self._start is None else init_from_readout(box, self._start)
                 res = self._drape(self._pattern, init_mesh=init, sim_seconds=self._seconds,
                                   progress=lambda f, m: self._emit("progress", float(f), str(m)),
                                   cancel=self._cancel.is_set)
-                positions, wall, sim = res.positions, res.wall_seconds, res.sim_seconds
+                mesh = readout_from_box(res.box, res.positions)
+                wall, sim = res.wall_seconds, res.sim_seconds
                 quality = getattr(res, "quality", None)
-                box = res.box
-            else:
-                _, positions, wall, sim, quality = self._server.run(
-                    "drape", self._pattern, init, self._seconds,
+            else:  # the child meshes, maps the start and reads out: no GIL work here
+                _, mesh, wall, sim, quality = self._server.run(
+                    "drape", self._pattern, self._start, self._seconds,
                     lambda f, m: self._emit("progress", f, m), self._cancel.is_set)
-            mesh = readout_from_box(box, positions)
             info = {"wall_s": float(wall), "total_s": time.perf_counter() - t0,
                     "sim_s": float(sim), "quality": quality, "from_scratch": self.from_scratch}
             self._emit("done", DrapeOutcome(mesh, info))
