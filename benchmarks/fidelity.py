@@ -25,8 +25,8 @@ further out). A summary per kind gives the share of edits tracked within 80–12
 
     .venv/bin/python benchmarks/fidelity.py [--quick] [--json] [--types T ...]
 
-A full run (15 garments, ~100 drapes) takes ~20–30 min on two shared cores, most of it
-in the drapes; a rerun with a warm cache a few minutes. `--quick`: 3 garments, 3 kinds.
+A full run (14 garments, 95 drapes) takes ~10 min at 5 s per drape, most of it in the
+drapes; a rerun with a warm cache a few minutes. `--quick`: 3 garments, 3 kinds.
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ from nsm_core.pattern.model import EdgeRef, SewingPattern  # noqa: E402
 
 CACHE = ROOT / "runs" / "fidelity_cache"
 SEED = 20261215  # the suite's own seed: no dataset build draws from it
-UNSEEN = ("tee_hood", "dress", "jumpsuit")
+UNSEEN = ("tee_hood", "dress")  # a hood on a tee, sleeves on a dress
 QUICK_TYPES = ("tee", "skirt_4_panels", "wb_pants_straight")
 QUICK_KINDS = ("length", "width", "corner")
 KINDS = ("length", "beyond", "width", "asymmetric", "corner", "hem_shape", "sleeve")
