@@ -173,4 +173,7 @@ def test_pattern_to_dict_is_json_serialisable():
     p.panels["e"] = Panel("e", np.array([[0, 0], [1, 0], [0, 1]]),
                           [Edge(0, 1), Edge(1, 2), Edge(2, 0)])
     p.stitches.append(Stitch(EdgeRef("e", 0), EdgeRef("e", 1)))
-    json.dumps(pattern_to_dict(p))
+    back = pattern_from_dict(json.loads(json.dumps(pattern_to_dict(p))))
+    assert list(back.panels) == list(p.panels)
+    assert [(s.a, s.b) for s in back.stitches] == [(s.a, s.b) for s in p.stitches]
+    np.testing.assert_allclose(back.panels["e"].vertices, p.panels["e"].vertices)
