@@ -88,6 +88,7 @@ class MainWindow(QMainWindow):
         s.doc.path_changed.connect(self._update_title)
         s.doc.undo_stack.changed.connect(self._on_stack)
         s.doc.pattern_changed.connect(self._on_doc_changed)
+        self.viewport.busy = lambda: not s.jobs.is_idle()
         self._on_stack()
         self.docks.refresh()
         s.report_unsupported()
@@ -218,6 +219,7 @@ class MainWindow(QMainWindow):
         self.setWindowModified(self.doc.is_modified())
 
     def _on_doc_changed(self, structural: bool) -> None:
+        self.viewport.defer_polish()
         if self.session.interp_b is not None:
             self.interp_dock.reset()
             self.pattern_view.set_preview(None)

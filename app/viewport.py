@@ -91,7 +91,8 @@ class Viewport(QWidget):
         self._polish = QTimer(self)
         self._polish.setSingleShot(True)
         self._polish.setInterval(POLISH_MS)
-        self._polish.timeout.connect(self._polish_render)
+        self._polish.timeout.connect(self._on_polish_timer)
+        self.busy = lambda: False  # the window says when meshes are still on their way
         body = load_body("display")
         self._body_mesh = pv.PolyData(np.asarray(body.vertices), _faces_vtk(body.faces))
         self._body_actor = self.plotter.add_mesh(self._body_mesh, color=BODY_COLOR,
@@ -220,6 +221,17 @@ class Viewport(QWidget):
         else:
             rw.SetSize(w, h)
         self.plotter.renderer.SetUseFXAA(not on)
+
+    def defer_polish(self) -> None:
+        """The user is still editing: keep drafting (the polish waits POLISH_MS more)."""
+        if self._polish.isActive():
+            self._polish.start()
+
+    def _on_polish_timer(self) -> None:
+        if self.busy():
+            self._polish.start()  # more meshes are coming: a full render now would stall
+            return
+        self._polish_render()
 
     def _polish_render(self) -> None:
         self._set_draft(False)
