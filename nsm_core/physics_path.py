@@ -80,10 +80,12 @@ def plausibility(mesh) -> Plausibility:
     v = np.asarray(mesh.vertices, dtype=np.float64)
     if len(v) == 0 or not np.isfinite(v).all():
         return Plausibility(0.0, float("inf"), 1.0)
-    m = mesh.copy()
-    m.merge_vertices()
     lo, hi = load_body("display").bounds
     inb = float(np.all((v >= lo - BOUNDS_MARGIN_CM) & (v <= hi + BOUNDS_MARGIN_CM), axis=1).mean())
+    if np.abs(v).max() > 1e6:  # kilometres off: exploded (welding would overflow int64)
+        return Plausibility(inb, float("inf"), float((body_signed_distance(v) < 0).mean()))
+    m = mesh.copy()
+    m.merge_vertices()
     length = np.asarray(m.edges_unique_length)
     med = float(np.median(length)) if len(length) else 0.0
     ratio = float(length.max() / med) if med > 0 else float("inf")
