@@ -300,4 +300,5 @@ class DocksController:
 
     def on_mesh(self, result: MeshJobResult) -> None:
         """Measurements follow the mesh on screen."""
-        self.w.measure_dock.set_mesh(result.readout, result.kind)
+        groups = {n: a.group for n, a in self.s.doc.slots.items()}
+        self.w.measure_dock.set_mesh(result.readout, result.kind, groups)

@@ -57,7 +57,7 @@ class MeasureDock(QDockWidget):
         lay.addWidget(self.measures, 2)
         self.setWidget(body)
         self._rows: list[SeamLength] = []
-        self._pending: tuple[ReadoutMesh, str] | None = None
+        self._pending: tuple[ReadoutMesh, str, dict[str, str] | None] | None = None
         self._timer = QTimer(self)
         self._timer.setSingleShot(True)
         self._timer.setInterval(MEASURE_EVERY_MS)
@@ -127,18 +127,20 @@ class MeasureDock(QDockWidget):
             self.seam_selected.emit(*self._rows[row].a)
 
     # --- measurements --------------------------------------------------------------------
-    def set_mesh(self, readout: ReadoutMesh, kind: str) -> None:
-        """Measure the mesh on screen (at most every MEASURE_EVERY_MS during a drag)."""
-        self._pending = (readout, kind)
+    def set_mesh(self, readout: ReadoutMesh, kind: str,
+                 panel_groups: dict[str, str] | None = None) -> None:
+        """Measure the mesh on screen (at most every MEASURE_EVERY_MS during a drag);
+        `panel_groups` {panel: basic panel group} from the document."""
+        self._pending = (readout, kind, panel_groups)
         if not self._timer.isActive():
             self._timer.start()
 
     def _measure(self) -> None:
         if self._pending is None:
             return
-        readout, kind = self._pending
+        readout, kind, groups = self._pending
         self._pending = None
-        rows = garment_measurements(readout)
+        rows = garment_measurements(readout, panel_groups=groups)
         t = self.measures
         t.setRowCount(len(rows))
         for r, m in enumerate(rows):

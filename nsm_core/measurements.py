@@ -41,20 +41,29 @@ def _girth(points_xz: np.ndarray) -> float | None:
     return float(np.linalg.norm(ring - np.roll(ring, -1, axis=0), axis=1).sum())
 
 
-def vertex_groups(readout: ReadoutMesh) -> np.ndarray:
-    """(V,) basic panel group name of each vertex ('' where its slot is unknown)."""
+def vertex_groups(readout: ReadoutMesh, panel_groups: dict[str, str] | None = None
+                  ) -> np.ndarray:
+    """(V,) basic panel group name of each vertex ('' where unknown): from `panel_groups`
+    {panel name: group} when given (a physics drape's mesh has no slot ids), else from
+    the readout's slot ids."""
+    if panel_groups is not None:
+        names = np.array([panel_groups.get(n, "") for n in readout.panel_names] + [""],
+                         dtype=object)
+        pid = np.asarray(readout.panel_id, dtype=np.int64)
+        return names[np.where((pid >= 0) & (pid < len(readout.panel_names)), pid, -1)]
     reg = load_registry()
-    names = reg.slot_names
-    groups = np.array([reg.slots[s].group for s in names] + [""], dtype=object)
+    slots = reg.slot_names
+    groups = np.array([reg.slots[s].group for s in slots] + [""], dtype=object)
     sid = np.asarray(readout.slot_id, dtype=np.int64)
-    sid = np.where((sid >= 0) & (sid < len(names)), sid, len(names))
+    sid = np.where((sid >= 0) & (sid < len(slots)), sid, len(slots))
     return groups[sid]
 
 
-def garment_measurements(readout: ReadoutMesh, landmarks: dict | None = None
-                         ) -> list[Measurement]:
+def garment_measurements(readout: ReadoutMesh, landmarks: dict | None = None,
+                         panel_groups: dict[str, str] | None = None) -> list[Measurement]:
     """Centre front / back length, chest / waist / hip girth with ease, sleeve length and
-    inseam of the garment — whichever the garment covers."""
+    inseam of the garment — whichever the garment covers. `panel_groups` {panel: basic
+    panel group} tells sleeves and hoods apart where the mesh carries no slot ids."""
     if landmarks is None:
         from .body import body_landmarks
 
@@ -62,7 +71,7 @@ def garment_measurements(readout: ReadoutMesh, landmarks: dict | None = None
     v = np.asarray(readout.mesh.vertices, dtype=np.float64)
     if len(v) == 0:
         return []
-    groups = vertex_groups(readout)
+    groups = vertex_groups(readout, panel_groups)
     torso = ~np.isin(groups, list(LIMB_GROUPS))
     out: list[Measurement] = []
     centre = torso & (np.abs(v[:, 0]) < CENTRE_CM)

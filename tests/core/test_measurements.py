@@ -40,3 +40,19 @@ def test_trousers_have_an_inseam_and_no_chest(model):
     m = measured(model, "pants_straight_sides")
     assert 40 < m["Inseam"].value < 85
     assert "Chest girth" not in m and "Hip girth" in m
+
+
+def test_a_mesh_without_slot_ids_uses_the_documents_panel_groups():
+    from nsm_core.drape import build_box_mesh
+    from nsm_core.drape.transfer import readout_from_box
+    from nsm_core.panels import slots_of
+
+    p = templates.default_pattern("tee")
+    flat = readout_from_box(build_box_mesh(p))  # slot ids −1, as a physics drape's
+    groups = {n: a.group for n, a in slots_of(p).items()}
+    plain = {m.name: m for m in garment_measurements(flat)}
+    known = {m.name: m for m in garment_measurements(flat, panel_groups=groups)}
+    assert "Sleeve length (from the shoulder)" not in plain  # no groups: no sleeves known
+    assert known["Sleeve length (from the shoulder)"].value > 5
+    # The sleeves reach down past chest height here: only the torso pieces are girthed.
+    assert known["Chest girth"].value < plain["Chest girth"].value
