@@ -18,6 +18,7 @@ import torch
 
 from .assets import MODEL_DIR
 from .encoding import PCAEncoder
+from .encoding.coverage import Coverage, DesignSpace, space_for_encoder
 from .errors import ModelFileError
 from .memory import Trimmer
 from .model.decoder import Decoder
@@ -42,15 +43,32 @@ class MeshResult:
     gamma: np.ndarray
     mask_source: str
     maps: dict[str, np.ndarray] = field(default_factory=dict)
+    # How far the pattern (or γ) is from what this model was trained on; None when the
+    # model ships no coverage limits.
+    coverage: Coverage | None = None
+
+    @property
+    def in_range(self) -> bool:
+        """False when the design is outside the model's training space (see `range_reason`)."""
+        return self.coverage is None or self.coverage.inside
+
+    @property
+    def range_reason(self) -> str:
+        """Which groups are out of range and how far ('' in range)."""
+        return "" if self.coverage is None else self.coverage.reason
 
 
 class GarmentModel:
     """The Neural Sewing Machine at inference: PCA encoder + decoder D + readout."""
 
     def __init__(self, decoder: Decoder, encoder: PCAEncoder, frames: dict[str, SlotFrame],
-                 threads: int | None = None):
+                 threads: int | None = None, space: DesignSpace | None = None):
         self.decoder = decoder.eval()
         self.encoder = encoder
+        # The design space the model knows: its own encoder with the training's limits.
+        self.space = None if space is None else DesignSpace(space.name, encoder,
+                                                            space.score_limits,
+                                                            space.outline_limit_cm)
         self.frames = frames
         self.registry = encoder.registry
         self.res = decoder.config.res
@@ -69,7 +87,8 @@ class GarmentModel:
             raise ModelFileError(folder / "model.pt", "no trained model here (train one with "
                                  "`nsm train`, or copy a run's files to assets/model/)")
         return cls(load_decoder(folder / "model.pt"), PCAEncoder.load(folder / "encoder.npz"),
-                   load_frames(str(folder / "uv_frames.json")), threads)
+                   load_frames(str(folder / "uv_frames.json")), threads,
+                   space_for_encoder("encoder.npz", folder))
 
     @classmethod
     def from_assets(cls, threads: int | None = None) -> GarmentModel:
@@ -122,10 +141,13 @@ class GarmentModel:
                 res.pattern = source
                 return res
             pattern = source
-            gamma = self.encode(pattern)
+            raw = self.encoder.raw(pattern)
+            gamma = self.encoder.encode_raw(raw)
+            cov = None if self.space is None else self.space.coverage_raw(raw, gamma)
             masks = masks or "pattern"
         else:
             gamma = np.asarray(source, dtype=np.float32)
+            cov = None if self.space is None else self.space.coverage_gamma(gamma)
             masks = masks or "pca"
             pattern = None
         t1 = time.perf_counter()
@@ -146,7 +168,7 @@ class GarmentModel:
         ms = {"encode_ms": (t1 - t0) * 1e3, "decode_ms": (t2 - t1) * 1e3,
               "masks_ms": (t3 - t2) * 1e3, "readout_ms": (t4 - t3) * 1e3,
               "total_ms": (t4 - t0) * 1e3}
-        return MeshResult(ro, ms, pattern, gamma, masks, maps)
+        return MeshResult(ro, ms, pattern, gamma, masks, maps, cov)
 
     # ---- pattern-space helpers -------------------------------------------------------------
 

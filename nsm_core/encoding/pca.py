@@ -99,15 +99,24 @@ class PCAEncoder:
         """Per present group: the raw (l, m−1, 2) cm slot-edge samples (see group_samples)."""
         return group_samples(pattern, self.m, self.registry)
 
-    def fit(self, patterns: list[SewingPattern]) -> PCAEncoder:
+    def fit(self, patterns: list[SewingPattern], weights: np.ndarray | None = None
+            ) -> PCAEncoder:
         """Fit mean and h components of every group present in some pattern; returns self.
 
-        Raises UnsupportedPanelError for a pattern that does not map onto the slots.
+        `weights` (len(patterns),) ≥ 0 weight each pattern in the means and covariances
+        (default all 1), e.g. to balance design sources of very different sizes; the stored
+        std is then the weighted one. Raises UnsupportedPanelError for a pattern that does
+        not map onto the slots.
         """
+        w_all = np.ones(len(patterns)) if weights is None else np.asarray(weights, float)
+        if w_all.shape != (len(patterns),) or (w_all < 0).any():
+            raise ValueError("weights must be (len(patterns),) and non-negative")
         data: dict[str, list[np.ndarray]] = {}
-        for p in patterns:
+        wts: dict[str, list[float]] = {}
+        for p, wp in zip(patterns, w_all, strict=True):
             for g, x in self.raw(p).items():
                 data.setdefault(g, []).append(x.reshape(-1))
+                wts.setdefault(g, []).append(float(wp))
         if not data:
             raise EncodingError("no patterns to fit the encoder on")
         self.pca = {}
@@ -115,12 +124,14 @@ class PCAEncoder:
             if g not in data:
                 continue
             x = np.stack(data[g])
-            mean = x.mean(0)
+            w = np.asarray(wts[g])
+            w = w / w.sum() * len(w)  # mean weight 1: unweighted fits are unchanged
+            mean = (w[:, None] * x).sum(0) / w.sum()
             d = x.shape[1]
             comps = np.zeros((self.h, d))
             std = np.ones(self.h)
             if len(x) > 1:
-                _, s, vt = np.linalg.svd(x - mean, full_matrices=False)
+                _, s, vt = np.linalg.svd(np.sqrt(w)[:, None] * (x - mean), full_matrices=False)
                 sd = s / np.sqrt(len(x) - 1)
                 # Directions with (almost) no spread carry noise only; whitening would blow
                 # that noise up into large γ entries for unseen patterns: leave them zero.

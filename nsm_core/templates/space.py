@@ -18,6 +18,7 @@ which parameters (or moves) produced it; the dataset stores it with each garment
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -85,16 +86,50 @@ def _values(p: SewingPattern) -> dict[str, float]:
 # ---- the gpg space -------------------------------------------------------------------
 
 
-def gpg_template_path(gpg_root: str | Path, garment_type: str) -> Path:
-    """The reference template file `<garment_type>.json` under `gpg_root` (any depth)."""
+def gpg_template_paths(gpg_root: str | Path, garment_type: str) -> list[Path]:
+    """The reference template files under `gpg_root` (any depth) whose garment has the same
+    basic panel groups as `garment_type` (e.g. `pants_flare.json` for pants_straight_sides,
+    `skirt_2_panels_smaller_front.json` for skirt_2_panels). Files for another body pose
+    (`*_TA_pose*`) are left out: our body is in the T-pose."""
     from . import TemplateError
 
     root = Path(gpg_root)
-    hits = sorted(root.rglob(f"{garment_type}.json")) if root.is_dir() else []
-    if not hits:
-        raise TemplateError(f"no template '{garment_type}.json' under {root} (the gpg space "
+    found = [Path(p) for p in _templates_by_groups(str(root.resolve())).get(
+        _group_key(garment_type), [])] if root.is_dir() else []
+    if not found:
+        raise TemplateError(f"no template for '{garment_type}' under {root} (the gpg space "
                             f"needs the Korosteleva template folder: --gpg-templates DIR)")
-    return hits[0]
+    return found
+
+
+def gpg_template_path(gpg_root: str | Path, garment_type: str) -> Path:
+    """The reference template named like the type, else the first of `gpg_template_paths`."""
+    paths = gpg_template_paths(gpg_root, garment_type)
+    named = [p for p in paths if p.stem == garment_type]
+    return (named or paths)[0]
+
+
+def _group_key(registry_type: str) -> tuple[str, ...]:
+    from ..panels import load_registry
+
+    reg = load_registry()
+    t = reg.resolve_type(registry_type)
+    return tuple(reg.type_groups(t)) if t else ()
+
+
+@lru_cache(maxsize=4)
+def _templates_by_groups(root: str) -> dict[tuple[str, ...], list[str]]:
+    from ..panels import match_type
+    from . import gpg
+
+    out: dict[tuple[str, ...], list[str]] = {}
+    for path in gpg.reference_templates(root):
+        if "_TA_pose" in path.stem:
+            continue
+        t = match_type(gpg.load_template(path).pattern)
+        if t is not None:
+            out.setdefault(_group_key(t), []).append(str(path))
+    return {k: sorted(v) for k, v in out.items()}
 
 
 def _sample_gpg(garment_type: str, rng: np.random.Generator, gpg_root, max_tries: int
@@ -107,7 +142,8 @@ def _sample_gpg(garment_type: str, rng: np.random.Generator, gpg_root, max_tries
     from ..pattern.placement import normalise_placement
     from . import gpg
 
-    path = gpg_template_path(gpg_root, garment_type)
+    paths = gpg_template_paths(gpg_root, garment_type)
+    path = paths[int(rng.integers(len(paths)))] if len(paths) > 1 else paths[0]
     template = gpg.load_template(path)
     pattern, values = gpg.sample(template, rng, max_tries=max_tries)
     placed, correction = normalise_placement(pattern)
@@ -299,4 +335,4 @@ def move_count(source: dict) -> int:
 
 __all__ = ["DESIGN_SPACES", "EDIT_KINDS", "MAX_MOVE_CM", "Design", "sample_design",
            "resolve_spaces", "random_move", "hem_edges", "edit_rejection",
-           "gpg_template_path", "move_count"]
+           "gpg_template_path", "gpg_template_paths", "move_count"]

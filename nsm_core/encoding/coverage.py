@@ -1,0 +1,225 @@
+"""Coverage: how far a pattern is from the design space a model was trained on.
+
+Two numbers per basic panel group, both from the group's PCA (`PCAEncoder`):
+
+- **outline error** (cm): how far the slot-edge samples are from their own PCA
+  reconstruction (p95 over the group's points). A shape the PCA cannot represent is one
+  the model never saw; inside the space it is a few millimetres.
+- **shape score**: the Mahalanobis distance of the group's (whitened) coefficients from
+  the training mean, √Σ cᵢ². The training designs' own scores set the limit (their
+  99.5th percentile), so an outline the PCA represents well but with coefficients far past
+  anything trained on is still flagged.
+
+A pattern is inside a space when every present group has outline p95 ≤ `OUTLINE_LIMIT_CM`
+and a score within its limit. A `DesignSpace` is an encoder plus those limits; spaces are
+stored in `assets/model/` ("v1": the shipped model's encoder; "v2": refitted on design
+space v2 by `python -m nsm_core.data.space_fit`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from ..assets import MODEL_DIR
+from ..errors import ModelFileError
+from ..fileio import atomic_write_bytes
+from ..pattern.model import SewingPattern
+from .pca import PCAEncoder
+
+OUTLINE_LIMIT_CM = 1.0  # p95 outline reconstruction error a covered group may have
+SCORE_QUANTILE = 99.5  # training quantile of the shape score that sets its limit
+LIMITS_FILE = "coverage.json"  # per space: encoder file and per-group score limits
+SPACE_FILES = {"v1": "encoder.npz", "v2": "encoder_v2.npz"}
+
+
+@dataclass
+class GroupCoverage:
+    """One group's figures: outline error (cm), shape score and its limit, verdict."""
+
+    outline_p95_cm: float
+    outline_max_cm: float
+    score: float
+    score_limit: float
+    inside: bool
+    reason: str = ""
+
+
+@dataclass
+class Coverage:
+    """A pattern against one design space: per-group figures and the overall verdict."""
+
+    space: str
+    groups: dict[str, GroupCoverage] = field(default_factory=dict)
+
+    @property
+    def inside(self) -> bool:
+        """True when every present group is inside."""
+        return all(g.inside for g in self.groups.values())
+
+    @property
+    def outline_p95_cm(self) -> float:
+        """The worst group's outline p95 error, cm (0 without groups)."""
+        return max((g.outline_p95_cm for g in self.groups.values()), default=0.0)
+
+    @property
+    def score(self) -> float:
+        """The worst group's shape score relative to its limit (≤ 1 inside)."""
+        return max((g.score / max(g.score_limit, 1e-9) for g in self.groups.values()),
+                   default=0.0)
+
+    @property
+    def reason(self) -> str:
+        """Why the pattern is outside ('' when inside): the groups and how far."""
+        return "; ".join(f"{name}: {g.reason}" for name, g in self.groups.items() if g.reason)
+
+    def to_dict(self) -> dict:
+        """JSON-ready figures (the `nsm pattern coverage --json` layout)."""
+        return {"inside": self.inside, "outline_p95_cm": round(self.outline_p95_cm, 4),
+                "score": round(self.score, 4), "reason": self.reason,
+                "groups": {k: {"outline_p95_cm": round(g.outline_p95_cm, 4),
+                               "outline_max_cm": round(g.outline_max_cm, 4),
+                               "score": round(g.score, 4), "score_limit": round(g.score_limit, 4),
+                               "inside": g.inside} for k, g in self.groups.items()}}
+
+
+@dataclass
+class DesignSpace:
+    """An encoder and the shape-score limit of each of its groups."""
+
+    name: str
+    encoder: PCAEncoder
+    score_limits: dict[str, float]
+    outline_limit_cm: float = OUTLINE_LIMIT_CM
+
+    def coverage_gamma(self, gamma: np.ndarray) -> Coverage:
+        """Coverage of an embedding γ (e.g. an interpolation) with no outline behind it: the
+        shape scores of its present groups only."""
+        enc = self.encoder
+        out = Coverage(self.name)
+        for g in enc.present_groups(gamma):
+            score = float(np.linalg.norm(np.asarray(gamma)[enc.group_slice(g)]))
+            limit = float(self.score_limits.get(g, np.inf))
+            why = "" if score <= limit else (f"shape score {score:.1f} beyond the training's "
+                                             f"{SCORE_QUANTILE:g} % ({limit:.1f})")
+            out.groups[g] = GroupCoverage(0.0, 0.0, score, limit, not why, why)
+        return out
+
+    def coverage_raw(self, raw: dict[str, np.ndarray], gamma: np.ndarray | None = None
+                     ) -> Coverage:
+        """Coverage from per-group raw slot-edge samples (l, m−1, 2) cm (`encoder.raw`);
+        `gamma` their embedding by this space's encoder when already computed."""
+        enc = self.encoder
+        if gamma is None:
+            gamma = enc.encode_raw({g: x for g, x in raw.items() if g in enc.pca})
+        out = Coverage(self.name)
+        rec = enc.decode_raw(gamma, [g for g in raw if g in enc.pca])
+        for g, x in raw.items():
+            if g not in enc.pca:
+                out.groups[g] = GroupCoverage(float("inf"), float("inf"), float("inf"), 0.0,
+                                              False, "the space has no such group")
+                continue
+            d = np.linalg.norm(rec[g] - x, axis=-1).ravel()
+            p95, mx = float(np.percentile(d, 95)), float(d.max())
+            score = float(np.linalg.norm(gamma[enc.group_slice(g)]))
+            limit = float(self.score_limits.get(g, np.inf))
+            why = []
+            if p95 > self.outline_limit_cm:
+                why.append(f"outline {p95:.2f} cm off the space (limit "
+                           f"{self.outline_limit_cm:g} cm)")
+            if score > limit:
+                why.append(f"shape score {score:.1f} beyond the training's "
+                           f"{SCORE_QUANTILE:g} % ({limit:.1f})")
+            out.groups[g] = GroupCoverage(p95, mx, score, limit, not why, ", ".join(why))
+        return out
+
+    def coverage(self, pattern: SewingPattern) -> Coverage:
+        """Coverage of a pattern (raises UnsupportedPanelError when it maps onto no slots)."""
+        return self.coverage_raw(self.encoder.raw(pattern))
+
+
+def fit_space(name: str, patterns: list[SewingPattern], encoder: PCAEncoder | None = None,
+              weights: np.ndarray | None = None) -> DesignSpace:
+    """A design space from training patterns: `encoder` as given (already fitted, e.g. a
+    shipped model's) or a new one fitted on them (`weights` per pattern, see
+    `PCAEncoder.fit`); limits from the patterns' own scores."""
+    if encoder is None:
+        encoder = PCAEncoder().fit(patterns, weights)
+    scores: dict[str, list[float]] = {}
+    for p in patterns:
+        raw = encoder.raw(p)
+        gamma = encoder.encode_raw({g: x for g, x in raw.items() if g in encoder.pca})
+        for g in raw:
+            if g in encoder.pca:
+                scores.setdefault(g, []).append(float(np.linalg.norm(
+                    gamma[encoder.group_slice(g)])))
+    limits = {g: float(np.percentile(s, SCORE_QUANTILE)) for g, s in scores.items()}
+    return DesignSpace(name, encoder, limits)
+
+
+def save_limits(spaces: list[DesignSpace], model_dir: str | os.PathLike) -> None:
+    """Write the spaces' limits to `model_dir/coverage.json` (kept entries for other spaces)."""
+    path = Path(model_dir) / LIMITS_FILE
+    data = json.loads(path.read_text()) if path.is_file() else {}
+    for sp in spaces:
+        data[sp.name] = {"encoder": SPACE_FILES[sp.name], "score_quantile": SCORE_QUANTILE,
+                         "outline_limit_cm": sp.outline_limit_cm,
+                         "score_limits": {g: round(v, 5) for g, v in sp.score_limits.items()}}
+    atomic_write_bytes(path, (json.dumps(data, indent=1) + "\n").encode())
+
+
+def load_space(name: str, model_dir: str | os.PathLike | None = None) -> DesignSpace:
+    """A stored design space ("v1", "v2"); ModelFileError when its files are missing."""
+    d = Path(model_dir) if model_dir is not None else MODEL_DIR
+    return _load_space(name, str(d))
+
+
+@lru_cache(maxsize=8)
+def _load_space(name: str, model_dir: str) -> DesignSpace:
+    path = Path(model_dir) / LIMITS_FILE
+    try:
+        entry = json.loads(path.read_text())[name]
+    except FileNotFoundError:
+        raise ModelFileError(path, "no coverage limits (python -m nsm_core.data.space_fit)"
+                             ) from None
+    except (KeyError, ValueError) as exc:
+        raise ModelFileError(path, f"no design space '{name}' ({exc})") from None
+    enc = PCAEncoder.load(Path(model_dir) / entry["encoder"])
+    return DesignSpace(name, enc, {g: float(v) for g, v in entry["score_limits"].items()},
+                       float(entry.get("outline_limit_cm", OUTLINE_LIMIT_CM)))
+
+
+def space_for_encoder(encoder_file: str, model_dir: str | os.PathLike) -> DesignSpace | None:
+    """The stored space whose encoder is `model_dir/encoder_file` (the space a model trained
+    with that encoder knows), or None when no limits are stored for it."""
+    path = Path(model_dir) / LIMITS_FILE
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    for name, entry in data.items():
+        if isinstance(entry, dict) and entry.get("encoder") == encoder_file:
+            return load_space(name, model_dir)
+    return None
+
+
+def coverage_report(pattern: SewingPattern, spaces: tuple[str, ...] = ("v2", "v1"),
+                    model_dir: str | os.PathLike | None = None) -> dict:
+    """`nsm pattern coverage` figures of one pattern for each stored space; `inside` is the
+    first space's verdict (v2, the one the model is trained on)."""
+    out: dict = {"spaces": {}}
+    for name in spaces:
+        try:
+            sp = load_space(name, model_dir)
+        except ModelFileError as exc:
+            out["spaces"][name] = {"error": str(exc)}
+            continue
+        out["spaces"][name] = sp.coverage(pattern).to_dict()
+    first = out["spaces"].get(spaces[0], {})
+    out["inside"] = bool(first.get("inside", False))
+    return out
