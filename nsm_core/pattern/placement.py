@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .geometry import euler_from_matrix, panel_normal, panel_outline, place_points, rotation_matrix
+from .geometry import euler_from_matrix, panel_normal, place_points, rotation_matrix
 from .model import SewingPattern
 
 # Our templates lay the side-neck point (shoulder seam meets neckline) this far above the
@@ -164,8 +164,6 @@ def _level_sleeves(pattern: SewingPattern, roles) -> tuple[tuple[str, float], ..
     """Turn each arm's sleeve panels about the z axis through their armhole so that the
     sleeve runs along our T-pose arm (+x for the wearer's left, −x for the right);
     in place. Returns (side, degrees) for each sleeve turned."""
-    from .geometry import sample_edge
-
     torso = {n for n, r in roles.items() if r.role == "torso"}
     done = []
     for side, target in (("left", 0.0), ("right", np.pi)):
@@ -175,11 +173,14 @@ def _level_sleeves(pattern: SewingPattern, roles) -> tuple[tuple[str, float], ..
             for a, b in ((s.a, s.b), (s.b, s.a)):
                 if a.panel in arm and b.panel in torso:
                     p = pattern.panels[a.panel]
-                    hole.append(place_points(p, sample_edge(p, p.edges[a.edge], 9)))
+                    e = p.edges[a.edge]
+                    hole.append(place_points(p, p.vertices[[e.start, e.end]]))
         if not arm or not hole:
             continue
         pivot = np.concatenate(hole).mean(0)
-        centre = np.concatenate([place_points(q, panel_outline(q, 8))
+        # Corners, not curves: the axis only needs to be good to a few degrees, and the
+        # dataset sampler calls this per sample.
+        centre = np.concatenate([place_points(q, q.vertices)
                                  for q in (pattern.panels[n] for n in arm)]).mean(0)
         d = centre - pivot
         turn = float((target - np.arctan2(d[1], d[0]) + np.pi) % (2 * np.pi) - np.pi)
