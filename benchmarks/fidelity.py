@@ -58,6 +58,7 @@ KINDS = ("length", "beyond", "width", "asymmetric", "corner", "hem_shape", "slee
 TRACK_BAND = (0.8, 1.2)
 MIN_PHYSICS_MOVE_CM = 1.0
 P95_SAMPLES = 4000
+BASE_TRIES = 3  # designs tried per type until one drapes acceptably
 
 
 # ---- edits ------------------------------------------------------------------------------
@@ -325,14 +326,19 @@ def run(types: list[str], kinds: list[str], cache: Path, log=print) -> dict:
     sdf = MeshSignedDistance.from_trimesh(load_body(kind="collision"))
     rows = []
     t_start = time.perf_counter()
-    for ti, t in enumerate(types):
-        base = templates.sample(t, np.random.default_rng([SEED, ti]))
-        before = drape(base, cache, sdf)
-        nsm_before = model.mesh(base).readout
+    for t in types:
+        ti = templates.TEMPLATE_TYPES.index(t)
+        for k in range(BASE_TRIES):
+            # the next design of the type when the drape filter rejects this one
+            base = templates.sample(t, np.random.default_rng([SEED, ti] + [k] * (k > 0)))
+            before = drape(base, cache, sdf)
+            if not isinstance(before, str):
+                break
+            log(f"{t}: base drape {k} unusable ({before})")
         if isinstance(before, str):
             rows.append({"type": t, "kind": "none", "error": before})
-            log(f"{t}: base drape unusable ({before})")
             continue
+        nsm_before = model.mesh(base).readout
         # the unedited garment itself: how close the model is before anything moves
         rows.append({"type": t, "kind": "none",
                      "p95_cm": float(np.percentile(metrics.surface_distances(
