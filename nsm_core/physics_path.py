@@ -237,9 +237,11 @@ def garment_mesh(pattern: SewingPattern, model, *, physics: str = "auto", progre
     p = plausibility(got.readout.mesh)
     if p.shape_ok:
         return got
+    where = (f"outside its training space: {got.range_reason}" if not got.in_range
+             else "probably outside its training space")
     return physics_mesh(pattern, progress=progress, cancel=cancel, cache_dir=cache_dir,
                         reason="the live model's mesh is not a plausible garment ("
-                        + p.describe() + "): the pattern is outside its training space")
+                        + p.describe() + f"): the pattern is {where}")
 
 
 __all__ = ["PHYSICS_VERSION", "Plausibility", "PhysicsMeshResult", "default_cache_dir",
