@@ -1,8 +1,16 @@
-"""`nsm train`: fit the encoder and train decoder D on a built dataset."""
+"""`nsm train`: fit the encoder and train decoder D on a built dataset.
+
+The same command runs on several processes or GPUs under torchrun
+(`torchrun --nproc_per_node N -m nsm_core.cli train ...`, see docs/model.md); `--batch`
+is then the global batch and rank 0 writes the run folder and prints.
+"""
 
 from __future__ import annotations
 
 import argparse
+
+# distributed.DEVICES, spelt out: this module loads without torch (`nsm --help` stays fast).
+DEVICES = ("cpu", "cuda", "auto")
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -36,6 +44,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="start from these decoder weights (model.pt) instead of a fresh net")
     p.add_argument("--lr-schedule", choices=("constant", "cosine"), default="constant",
                    help="learning rate over the epochs (cosine: decays to 0 at the last)")
+    p.add_argument("--device", choices=DEVICES, default="cpu",
+                   help="where to train: cpu (default), cuda (under torchrun: one GPU per "
+                        "process) or auto (cuda when there is one)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_train)
 
@@ -52,11 +63,14 @@ def cmd_train(args: argparse.Namespace) -> int:
                       types=(args.types if args.types in ("base", "all")
                              else tuple(t.strip() for t in args.types.split(","))),
                       weights=LossWeights(args.w_rec, args.w_inn, args.w_int, args.w_nor),
-                      encoder=args.encoder, init=args.init, lr_schedule=args.lr_schedule)
+                      encoder=args.encoder, init=args.init, lr_schedule=args.lr_schedule,
+                      device=args.device)
     done = run_training("nsm train", train, cfg, args)
     if done is None:
         return 1
     out, last = done
+    if out.get("rank", 0) != 0:
+        return 0  # under torchrun, rank 0 speaks for the run
     print(f"{out['run']}: {out['epochs']} epochs; last train loss "
           f"{last.get('train_total', float('nan')):.4f}")
     return 0

@@ -169,12 +169,14 @@ class MapDataset(Dataset):
             _write_npz(self.path(i), d)
         return d
 
-    def build_cache(self, progress: bool = False) -> int:
-        """Bake every missing or stale cache file; returns how many were baked."""
+    def build_cache(self, progress: bool = False, items: Iterable[int] | None = None) -> int:
+        """Bake every missing or stale cache file (of `items`, default all: the ranks of a
+        distributed run bake their parts); returns how many were baked."""
         from tqdm import tqdm
 
         baked = 0
-        for i in tqdm(range(len(self)), desc=f"bake {self.res}²", unit="garment",
+        todo = list(range(len(self)) if items is None else items)
+        for i in tqdm(todo, desc=f"bake {self.res}²", unit="garment",
                       disable=not progress, leave=False):
             if _read_cache(self.path(i), self.digest) is None:
                 self._arrays(i)

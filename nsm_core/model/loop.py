@@ -6,6 +6,8 @@ batches with gradient clipping and a progress bar, and the epoch loop that after
 epoch appends a history row, lets the caller write its checkpoint and model file, and
 rewrites `log.csv` atomically (so a resume never duplicates rows). What differs per
 network (the batches, the loss terms, what a checkpoint holds) comes in as callables.
+Under torchrun (`distributed.py`) a pass sums its means over the ranks and only rank 0
+saves, logs and writes the CSV.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import torch
 from torch import nn
 
 from ..fileio import atomic_write_text
+from .distributed import Dist
 
 logger = logging.getLogger(__name__)
 
@@ -47,10 +50,13 @@ def cosine_lr(lr: float, epoch: int, epochs: int, floor: float = 0.0) -> float:
 def run_pass(model: nn.Module, batches: Iterable, step: Callable[[Any], StepResult],
              terms: Sequence[str], opt: torch.optim.Optimizer | None = None,
              grad_clip: float | None = None, bar: Any = None,
-             postfix: Sequence[str] = ()) -> dict[str, float]:
+             postfix: Sequence[str] = (), dist: Dist | None = None) -> dict[str, float]:
     """Garment-weighted means of `terms` over one pass of `batches`; trains (backward
     of "total", clipped to `grad_clip`, optimiser step) when `opt` is given. NaN for
-    every term when there was no batch."""
+    every term when there was no batch. With an active `dist` every rank takes every
+    step on its share of the batch; `step` returns this rank's parts of the batch's
+    terms (`Dist.parts`: they sum over the ranks to the batch's values) and n, the
+    garments of the whole batch; the means are then summed over the ranks."""
     sums = dict.fromkeys(terms, 0.0)
     seen = 0
     model.train(opt is not None)
@@ -59,7 +65,11 @@ def run_pass(model: nn.Module, batches: Iterable, step: Callable[[Any], StepResu
             out, n = step(batch)
             if opt is not None:
                 opt.zero_grad(set_to_none=True)
-                out["total"].backward()
+                if dist is not None and dist.active:
+                    # DDP averages the ranks' gradients: the parts' gradients must add up.
+                    (out["total"] * dist.world).backward()
+                else:
+                    out["total"].backward()
                 if grad_clip:
                     torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
                 opt.step()
@@ -71,6 +81,8 @@ def run_pass(model: nn.Module, batches: Iterable, step: Callable[[Any], StepResu
         if bar is not None:
             bar.update(n)
             bar.set_postfix({k: f"{values[k]:.3f}" for k in postfix})
+    if dist is not None and dist.active:  # (n was the whole batch's: seen is too)
+        sums = dict(zip(sums, dist.all_sum(list(sums.values())), strict=True))
     return {k: (v / seen if seen else math.nan) for k, v in sums.items()}
 
 
@@ -106,10 +118,11 @@ class Epochs:
 
 def run_epochs(opt: torch.optim.Optimizer, spec: Epochs, run: Path, start: int, epochs: int,
                history: list[dict] | None = None, progress: bool = True,
-               log: Callable[[str], None] | None = None) -> list[dict]:
+               log: Callable[[str], None] | None = None, main: bool = True) -> list[dict]:
     """Epochs `start`..`epochs`−1: set the lr, train, test, append a history row
     {epoch, seconds, lr, train_<term>, test_<term>} (6 decimals), then `spec.save`,
-    RUN/log.csv and `spec.after_epoch`. Returns the whole history."""
+    RUN/log.csv and `spec.after_epoch`. Returns the whole history. Only the `main`
+    process (rank 0 of a distributed run) saves, writes and logs."""
     from tqdm import tqdm
 
     say = log or logger.info
@@ -129,6 +142,8 @@ def run_epochs(opt: torch.optim.Optimizer, spec: Epochs, run: Path, start: int, 
         row.update({f"train_{k}": round(v, 6) for k, v in tr.items()})
         row.update({f"test_{k}": round(v, 6) for k, v in te.items()})  # NaN: no test set
         history.append(row)
+        if not main:
+            continue
         spec.save(epoch, history)
         write_log(history, run / "log.csv", spec.terms)
         if spec.after_epoch is not None:

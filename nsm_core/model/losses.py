@@ -39,6 +39,10 @@ class LossWeights:
         """{term: weight}."""
         return asdict(self)
 
+    def total(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The weighted sum of the four terms (what training minimises)."""
+        return sum(getattr(self, k) * terms[k] for k in self.to_dict())
+
 
 def _masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """Mean of `values` where `mask`; 0 (with a graph) when the mask is empty."""
@@ -61,10 +65,22 @@ def inn_loss(pred: torch.Tensor, mask: torch.Tensor, texel_cm: torch.Tensor) -> 
     s = texel_cm.to(pred.dtype)[:, None, None]
     di = _safe_norm(pred[:, :, 1:, :] - pred[:, :, :-1, :], 1)  # (P, R−1, R)
     dj = _safe_norm(pred[:, :, :, 1:] - pred[:, :, :, :-1], 1)  # (P, R, R−1)
-    mi = mask[:, 1:, :] & mask[:, :-1, :]
-    mj = mask[:, :, 1:] & mask[:, :, :-1]
+    mi, mj = _pair_masks(mask)
     total = ((di - s).abs() * mi).sum() + ((dj - s).abs() * mj).sum()
     return total / (mi.sum() + mj.sum()).clamp_min(1).to(pred.dtype)
+
+
+def _pair_masks(mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Row (P, R−1, R) and column (P, R, R−1) neighbour pairs with both texels masked."""
+    return mask[:, 1:, :] & mask[:, :-1, :], mask[:, :, 1:] & mask[:, :, :-1]
+
+
+def _normal_mask(mask: torch.Tensor, normal: torch.Tensor) -> torch.Tensor:
+    """(P, R−1, R−1) texels L_nor averages over: both forward neighbours masked and a unit
+    normal baked there."""
+    gt = normal[:, :, :-1, :-1]
+    m = mask[:, :-1, :-1] & mask[:, 1:, :-1] & mask[:, :-1, 1:]
+    return m & ((gt * gt).sum(1) > 0.5)
 
 
 def sample_maps(maps: torch.Tensor, panel: torch.Tensor, uv: torch.Tensor) -> torch.Tensor:
@@ -107,8 +123,7 @@ def nor_loss(pred: torch.Tensor, normal: torch.Tensor, mask: torch.Tensor) -> to
     """L_nor: mean of 1 − cos(N, N̂) over texels with both forward neighbours masked."""
     n = finite_difference_normals(pred)
     gt = normal[:, :, :-1, :-1].to(pred.dtype)
-    m = mask[:, :-1, :-1] & mask[:, 1:, :-1] & mask[:, :-1, 1:]
-    m = m & ((gt * gt).sum(1) > 0.5)  # a unit normal was baked there
+    m = _normal_mask(mask, normal)
     cos = (n * gt).sum(1) / (_safe_norm(n, 1) * _safe_norm(gt, 1))
     return _masked_mean(1.0 - cos, m)
 
@@ -124,5 +139,15 @@ def nsm_losses(pred: torch.Tensor, batch: dict, weights: LossWeights | None = No
                         batch["uv_b"]),
         "nor": nor_loss(pred, batch["normal"], batch["mask"]),
     }
-    terms["total"] = sum(getattr(w, k) * v for k, v in terms.items())
+    terms["total"] = w.total(terms)
     return terms
+
+
+def loss_counts(batch: dict) -> dict[str, float]:
+    """How many items each term of `nsm_losses` averages over in `batch` (masked texels,
+    neighbour pairs, stitch samples, normal texels): a distributed step weighs each
+    rank's means by them, which makes it the mean over the whole global batch."""
+    mi, mj = _pair_masks(batch["mask"])
+    return {"rec": float(batch["mask"].sum()), "inn": float(mi.sum() + mj.sum()),
+            "int": float(batch["uv_a"].shape[0] * batch["uv_a"].shape[1]),
+            "nor": float(_normal_mask(batch["mask"], batch["normal"]).sum())}

@@ -8,6 +8,10 @@ killed run resumes from it), `model.pt` (the latest weights for inference),
 
 Determinism: the seed fixes the initial weights, and epoch e shuffles with its own
 generator seeded (seed, e), so a resumed run sees the same batches as an unbroken one.
+
+Under `torchrun` every rank runs `train` (see `distributed.py`): rank 0 resolves the
+frames, fits the encoder and the normalisation and writes every file; all ranks bake
+their part of the map cache and train on their share of each global batch.
 """
 
 from __future__ import annotations
@@ -42,8 +46,9 @@ from .checkpoint import (
 )
 from .data import MapDataset, collate_garments, frames_from_patterns
 from .decoder import Decoder, DecoderConfig
+from .distributed import Dist, session
 from .loop import Epochs, cosine_lr, epoch_generator, run_epochs, run_pass
-from .losses import LossWeights, nsm_losses
+from .losses import LossWeights, loss_counts, nsm_losses
 
 logger = logging.getLogger(__name__)
 
@@ -88,6 +93,8 @@ class TrainConfig:
     # model on a grown dataset. Only read when the run starts (not on resume).
     init: str | None = None
     lr_schedule: str = "constant"  # or "cosine": lr·½(1 + cos(π·epoch/epochs))
+    # cpu, cuda or auto (CUDA when there is one); not fixed on resume: a run may move.
+    device: str = "cpu"
 
     def to_dict(self) -> dict:
         """JSON-friendly dict (stored in the checkpoint)."""
@@ -138,27 +145,46 @@ def epoch_lr(cfg: TrainConfig, epoch: int) -> float:
     raise ValueError(f"unknown lr schedule {cfg.lr_schedule!r} (constant or cosine)")
 
 
-def _batches(ds: MapDataset, cfg: TrainConfig, epoch: int, shuffle: bool) -> Iterator[dict]:
-    """Collated batches of `cfg.batch` garments (the epoch's order when `shuffle`), at most
-    `cfg.max_steps` of them."""
+def _batches(ds: MapDataset, cfg: TrainConfig, epoch: int, shuffle: bool,
+             dist: Dist | None = None) -> Iterator[tuple[dict, int, bool]]:
+    """(collated batch, garments in the whole batch, whether the batch holds this rank's
+    garments) of `cfg.batch` garments (the epoch's order when `shuffle`), at most
+    `cfg.max_steps` of them, on `dist`'s device. Distributed, a batch is this rank's
+    share; an empty share (a last batch smaller than the world) is one garment that
+    counts for nothing, since every rank takes every step."""
+    dist = dist or Dist()
     n = len(ds)
     order = (torch.randperm(n, generator=epoch_generator(cfg.seed, epoch)).tolist()
              if shuffle else list(range(n)))
     for step, start in enumerate(range(0, n, cfg.batch)):
         if cfg.max_steps is not None and step >= cfg.max_steps:
             break
-        yield collate_garments([ds[i] for i in order[start:start + cfg.batch]])
+        chunk = order[start:start + cfg.batch]
+        mine = dist.share(chunk)
+        batch = collate_garments([ds[i] for i in (mine or chunk[:1])])
+        if dist.device.type != "cpu":
+            batch = {k: v.to(dist.device, non_blocking=True) for k, v in batch.items()}
+        yield batch, len(chunk), bool(mine)
 
 
-def _run_epoch(model: Decoder, ds: MapDataset, cfg: TrainConfig, epoch: int,
-               opt: torch.optim.Optimizer | None, bar=None) -> dict[str, float]:
-    """Mean loss terms over one pass (garment-weighted); trains when `opt` is given."""
-    def step(batch: dict) -> tuple[dict[str, torch.Tensor], int]:
+def _run_epoch(model: torch.nn.Module, ds: MapDataset, cfg: TrainConfig, epoch: int,
+               opt: torch.optim.Optimizer | None, bar=None, dist: Dist | None = None
+               ) -> dict[str, float]:
+    """Mean loss terms over one pass (garment-weighted, over every rank); trains when
+    `opt` is given. `model` is the DDP wrapper when training distributed, the plain
+    decoder otherwise (evaluation needs no gradient sync)."""
+    def step(item: tuple[dict, int, bool]) -> tuple[dict[str, torch.Tensor], int]:
+        batch, n, own = item
         pred = model(batch["gamma"], batch["garment"], batch["slot"])
-        return nsm_losses(pred, batch, cfg.weights), len(batch["gamma"])
+        terms = nsm_losses(pred, batch, cfg.weights)
+        if dist is not None and dist.active:
+            counts = loss_counts(batch) if own else dict.fromkeys(TERMS[1:], 0.0)
+            terms = dist.parts({k: terms[k] for k in TERMS[1:]}, counts)
+            terms["total"] = cfg.weights.total(terms)
+        return terms, n
 
-    return run_pass(model, _batches(ds, cfg, epoch, opt is not None), step, TERMS, opt,
-                    cfg.grad_clip, bar, postfix=("total", "rec"))
+    return run_pass(model, _batches(ds, cfg, epoch, opt is not None, dist), step, TERMS,
+                    opt, cfg.grad_clip, bar, postfix=("total", "rec"), dist=dist)
 
 
 def plot_history(history: list[dict], path: Path) -> None:
@@ -207,12 +233,17 @@ def _load_checkpoint(path: Path, cfg: TrainConfig) -> dict:
 
 def train(cfg: TrainConfig, progress: bool = True,
           log: Callable[[str], None] | None = None) -> dict:
-    """Run (or resume) a training run; returns {"epochs", "history", "run"}. Progress lines
-    go to `log` (default: this module's logger, INFO)."""
+    """Run (or resume) a training run; returns {"epochs", "history", "run", "rank"}.
+    Progress lines go to `log` (default: this module's logger, INFO), from rank 0 only
+    when torchrun started several processes."""
+    with session(cfg.device) as dist:
+        return _train(cfg, dist, progress and dist.main,
+                      (log or logger.info) if dist.main else (lambda s: None))
 
+
+def _train(cfg: TrainConfig, dist: Dist, progress: bool, say: Callable[[str], None]) -> dict:
+    """`train` in one process of the run (`dist`: its rank, world and device)."""
     from ..data import GarmentDataset
-
-    say = log or logger.info
 
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
@@ -232,16 +263,26 @@ def train(cfg: TrainConfig, progress: bool = True,
         # PCA sees the training split only: test outlines must be new to it.
         return (data.load(r, with_box=False).pattern for r in train_recs)
 
-    frames = _resolve_frames(cfg, run, train_patterns, ck is not None)
+    # Rank 0 decides what every rank reads (frames, encoder); the others wait for it.
+    if dist.main:
+        frames = _resolve_frames(cfg, run, train_patterns, ck is not None)
+    dist.barrier()
+    if not dist.main:
+        frames = _read_frames(run / "uv_frames.json")
     ds_train = MapDataset(data, train_recs, cfg.res, frames, cfg.stitch_samples, reg)
     ds_test = MapDataset(data, test_recs, cfg.res, frames, cfg.stitch_samples, reg)
     t0 = time.perf_counter()
-    baked = ds_train.build_cache(progress) + ds_test.build_cache(progress)
+    baked = (ds_train.build_cache(progress, dist.part(len(ds_train)))
+             + ds_test.build_cache(progress, dist.part(len(ds_test))))
+    baked = int(dist.all_sum([baked])[0])  # also waits until every part is baked
     if baked:
         say(f"baked {baked} garments at {cfg.res}² in {time.perf_counter() - t0:.0f} s")
 
     enc_path = run / "encoder.npz"
-    if ck is not None and enc_path.is_file():
+    if not dist.main:
+        dist.barrier()
+        encoder = PCAEncoder.load(enc_path, reg)
+    elif ck is not None and enc_path.is_file():
         encoder = PCAEncoder.load(enc_path, reg)
     elif cfg.encoder:
         encoder = PCAEncoder.load(cfg.encoder, reg)
@@ -250,6 +291,8 @@ def train(cfg: TrainConfig, progress: bool = True,
         encoder = PCAEncoder(cfg.m, cfg.h, cfg.whiten, reg).fit(
             [ds_train.pattern(i) for i in range(len(ds_train))])
         encoder.save(enc_path)
+    if dist.main:
+        dist.barrier()
     ds_train.set_encoder(encoder)
     ds_test.set_encoder(encoder)
 
@@ -269,8 +312,11 @@ def train(cfg: TrainConfig, progress: bool = True,
         say(f"starting from the weights of {cfg.init}")
     else:
         model = Decoder(dcfg)
-        mean, scale = ds_train.normalisation()
-        model.set_normalisation(torch.from_numpy(mean), scale)
+        if dist.main:  # DDP copies rank 0's buffers to the other ranks
+            mean, scale = ds_train.normalisation()
+            model.set_normalisation(torch.from_numpy(mean), scale)
+    model.to(dist.device)
+    net = dist.wrap(model)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     history: list[dict] = []
     start = 0
@@ -294,8 +340,8 @@ def train(cfg: TrainConfig, progress: bool = True,
 
     spec = Epochs(
         lr_at=lambda e: epoch_lr(cfg, e),
-        train_pass=lambda e, bar: _run_epoch(model, ds_train, cfg, e, opt, bar),
-        test_pass=lambda e: _run_epoch(model, ds_test, cfg, e, None),
+        train_pass=lambda e, bar: _run_epoch(net, ds_train, cfg, e, opt, bar, dist),
+        test_pass=lambda e: _run_epoch(model, ds_test, cfg, e, None, dist=dist),
         save=save,
         describe=lambda r: (f"train {r['train_total']:.4f} (rec {r['train_rec']:.3f} cm) "
                             f"test {r['test_total']:.4f} (rec {r['test_rec']:.3f} cm)"),
@@ -303,9 +349,13 @@ def train(cfg: TrainConfig, progress: bool = True,
                                                                 cfg.max_steps * cfg.batch),
         terms=TERMS,
         after_epoch=lambda h: plot_history(h, run / "loss_curve.png"))
-    history = run_epochs(opt, spec, run, start, cfg.epochs, history, progress, log)
-    atomic_write_text(run / "train_config.json", json.dumps(cfg.to_dict(), indent=1) + "\n")
-    return {"epochs": len(history), "history": history, "run": str(run)}
+    history = run_epochs(opt, spec, run, start, cfg.epochs, history, progress, say,
+                         main=dist.main)
+    if dist.main:
+        atomic_write_text(run / "train_config.json",
+                          json.dumps(cfg.to_dict(), indent=1) + "\n")
+    dist.barrier()  # no rank leaves (and tears the group down) before rank 0 has written
+    return {"epochs": len(history), "history": history, "run": str(run), "rank": dist.rank}
 
 
 def load_run(run: str | os.PathLike) -> tuple[Decoder, PCAEncoder, dict[str, SlotFrame]]:
