@@ -57,8 +57,9 @@ class GarmentModelAPI(Protocol):
     def pattern_from_gamma(self, gamma: np.ndarray, template: SewingPattern) -> SewingPattern:
         """γ's outlines on `template`'s structure."""
 
-    def ghost_outlines(self, pattern: SewingPattern) -> dict[str, np.ndarray]:
-        """The model's view of each panel, (K, 2) panel-local cm."""
+    def ghost_outlines(self, pattern: SewingPattern, gamma: np.ndarray | None = None
+                       ) -> dict[str, np.ndarray]:
+        """The model's view of each panel, (K, 2) panel-local cm (`gamma`: its γ, if known)."""
 
     def interpolate(self, gamma_a: np.ndarray, gamma_b: np.ndarray, alpha: float
                     ) -> np.ndarray:
@@ -137,7 +138,9 @@ def compute_mesh(model: Any, pattern: SewingPattern, encodable: SewingPattern | 
                                   "layout (use Simulate → Drape with physics)")
     res = model.mesh(encodable)
     try:
-        ghost = model.ghost_outlines(encodable)
+        gamma = getattr(res, "gamma", None)
+        ghost = (model.ghost_outlines(encodable) if gamma is None
+                 else model.ghost_outlines(encodable, gamma))
     except Exception:  # noqa: BLE001 - the ghost is a hint; never lose the mesh over it
         ghost = None
     return MeshJobResult("nsm", res.readout, dict(res.timings), ghost, in_range=_coverage(res),

@@ -22,11 +22,11 @@ from .encoding.coverage import Coverage, DesignSpace, space_for_encoder
 from .errors import ModelFileError
 from .memory import Trimmer
 from .model.decoder import Decoder
-from .pattern.geometry import panel_outline
+from .panels import slots_of
 from .pattern.model import SewingPattern
 from .readout import ReadoutMesh, readout
 from .swap import _default_template, swap_group, template_for_groups
-from .uv.frames import SlotFrame, load_frames
+from .uv.frames import SlotFrame, is_mirrored, load_frames
 from .uv.garment import pattern_masks
 
 MASK_SOURCES = ("pattern", "pca")
@@ -181,11 +181,21 @@ class GarmentModel:
                 self.encoder.present_groups(gamma), self.registry))
         return self.encoder.to_pattern(np.asarray(gamma, dtype=np.float64), template)
 
-    def ghost_outlines(self, pattern: SewingPattern) -> dict[str, np.ndarray]:
-        """The pattern as the model sees it: each panel's PCA reconstruction, (K, 2)
-        panel-local cm, so the editor can show when an edit leaves the known space."""
-        rec = self.encoder.to_pattern(self.encoder.encode(pattern), pattern)
-        return {name: panel_outline(p, 12) for name, p in rec.panels.items()}
+    def ghost_outlines(self, pattern: SewingPattern, gamma: np.ndarray | None = None
+                       ) -> dict[str, np.ndarray]:
+        """The pattern as the model sees it: each panel's outline decoded from γ (the PCA
+        reconstruction its masks use), (K, 2) panel-local cm, so the editor can show when
+        an edit leaves the known space. `gamma`: the pattern's γ when already known.
+        (Not refitted into curves: that took ~100 ms a call, the decode ~2 ms.)"""
+        g = self.encode(pattern) if gamma is None else np.asarray(gamma, dtype=np.float32)
+        outlines = self.encoder.decode_outlines(g)
+        out = {}
+        for name, a in slots_of(pattern, self.registry).items():
+            poly = outlines.get(a.slot)
+            if poly is not None:
+                mirrored = is_mirrored(pattern.panels[name])
+                out[name] = poly * np.array([-1.0, 1.0]) if mirrored else poly
+        return out
 
     @staticmethod
     def interpolate(gamma_a: np.ndarray, gamma_b: np.ndarray, alpha: float) -> np.ndarray:

@@ -92,7 +92,7 @@ class FakeGarmentModel:
         ms["total_ms"] = sum(ms.values())
         return FakeMeshResult(readout, ms, pattern)
 
-    def ghost_outlines(self, pattern: SewingPattern) -> dict[str, np.ndarray]:
+    def ghost_outlines(self, pattern: SewingPattern, gamma=None) -> dict[str, np.ndarray]:
         """Each outline shrunk 3% about its centre (visibly different from the pattern)."""
         out = {}
         for name, p in pattern.panels.items():

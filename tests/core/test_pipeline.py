@@ -87,11 +87,15 @@ def test_ghost_outlines_are_close_to_the_pattern(model):
     p = templates.default_pattern("pants_straight_sides")
     ghost = model.ghost_outlines(p)
     assert set(ghost) == set(p.panels)
+    from scipy.spatial import cKDTree
+
     from nsm_core.pattern import panel_outline
 
     for name, g in ghost.items():
-        real = panel_outline(p.panels[name], 12)
-        assert np.abs(g - real).max() < 5.0  # cm; the PCA sees the known space closely
+        real = panel_outline(p.panels[name], 64)
+        # cm, both ways; the PCA sees the known space closely
+        assert cKDTree(real).query(g)[0].max() < 5.0
+        assert cKDTree(g).query(real)[0].max() < 5.0
 
 
 def test_missing_assets_raise_model_file_error(tmp_path, monkeypatch):
