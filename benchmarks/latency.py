@@ -3,10 +3,14 @@
 For one test-split garment of each of the 12 base types: 50 random small edits (a
 vertex moved 0.5–2 cm), each timed through encode, decode, masks and readout, at every
 resolution a model exists for, with torch on 2 threads and on 1; the off-screen pyvista
-viewport update for the same mesh; and a Newton drape from scratch of the same
-pattern, giving physics ÷ NSM. Warm-up runs (5 per garment) are excluded.
+viewport update for the same mesh; a Newton drape from scratch of the same
+pattern, giving physics ÷ NSM; and the fast physics refine from the NSM prediction
+(`nsm drape --init`: prediction, transfer onto the cloth mesh, the short schedule), with
+how far it ends from the from-scratch drape (p95 cm). Warm-up runs (5 per garment, and
+one short drape before the first timed one) are excluded.
 
     python benchmarks/latency.py [--model DIR ...] [--data DIR] [--edits 50] [--json]
+                                 [--types tee,...] [--no-physics] [--no-refine]
 """
 
 from __future__ import annotations
@@ -102,13 +106,47 @@ def viewport_update_ms(mesh, repeats: int = 20) -> float:
     return round(float(np.median(ts[3:])), 2)
 
 
-def physics_seconds(pattern) -> float:
-    """Wall seconds of a Newton drape from scratch (set-up + simulation)."""
+def warm_physics() -> None:
+    """One short drape, so that Warp's kernel loading is not in the first timed one."""
+    from nsm_core import templates
+    from nsm_core.drape import drape_pattern
+
+    drape_pattern(templates.default_pattern("skirt_2_panels"), sim_seconds=0.05, check=False)
+
+
+def physics_drape(pattern):
+    """(wall seconds, DrapeResult) of a Newton drape from scratch (set-up + simulation)."""
     from nsm_core.drape import drape_pattern
 
     t0 = time.perf_counter()
-    drape_pattern(pattern, check=False)
-    return round(time.perf_counter() - t0, 2)
+    res = drape_pattern(pattern, check=False)
+    return round(time.perf_counter() - t0, 2), res
+
+
+def refine_figures(model, pattern, scratch) -> dict:
+    """The refine from the NSM mesh: wall seconds of prediction + transfer + drape
+    (`total_s`) and of the drape alone (`drape_s`), simulated seconds, whether it came to
+    rest and passed the drape filter, and p95 distance (cm) from its vertices to the
+    nearest vertex of the from-scratch drape (`scratch`, a DrapeResult) and, for scale,
+    the NSM start's."""
+    from scipy.spatial import cKDTree
+
+    from nsm_core.drape import build_box_mesh
+    from nsm_core.drape.refine import refine_config
+    from nsm_core.drape.sim import drape_pattern
+    from nsm_core.drape.transfer import init_from_readout
+
+    t0 = time.perf_counter()
+    start = init_from_readout(build_box_mesh(pattern), model.mesh(pattern).readout)
+    t1 = time.perf_counter()
+    res = drape_pattern(pattern, init_mesh=start, config=refine_config())
+    t2 = time.perf_counter()
+    tree = cKDTree(scratch.positions)
+    return {"total_s": round(t2 - t0, 2), "drape_s": round(t2 - t1, 2),
+            "sim_s": round(res.sim_seconds, 2), "settled": bool(res.settled),
+            "accepted": bool(res.quality and res.quality.accepted),
+            "p95_to_scratch_cm": round(float(np.percentile(tree.query(res.positions)[0], 95)), 2),
+            "start_p95_to_scratch_cm": round(float(np.percentile(tree.query(start)[0], 95)), 2)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -120,6 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--edits", type=int, default=50)
     ap.add_argument("--types", help="comma-separated subset of the base types")
     ap.add_argument("--no-physics", action="store_true")
+    ap.add_argument("--no-refine", action="store_true", help="skip the refine from NSM")
     ap.add_argument("--no-viewport", action="store_true")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
@@ -146,11 +185,14 @@ def main(argv: list[str] | None = None) -> int:
                 row["viewport_ms"] = viewport_update_ms(model.mesh(pattern).readout.mesh)
     torch.set_num_threads(2)
     if not args.no_physics:
+        warm_physics()
         for t, pattern in garments.items():
             row = result["types"][t]
-            row["physics_s"] = physics_seconds(pattern)
+            row["physics_s"], scratch = physics_drape(pattern)
             nsm = min(v["total_ms"]["p50"] for k, v in row.items() if k.endswith("_t2"))
             row["physics_over_nsm"] = round(row["physics_s"] * 1e3 / nsm, 1)
+            if not args.no_refine:  # with the last model folder (the quality one, if given)
+                row["refine"] = refine_figures(model, pattern, scratch)
     result["peak_rss_mb"] = round(peak_rss_mb(), 1)
     if args.json:
         print(json.dumps(result))
@@ -160,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     cols = [k for k in next(iter(result["types"].values())) if "_t" in k]
     head = f"{'type':<22}" + "".join(f"{c + ' total':>18}{'decode':>9}{'readout':>9}"
                                      for c in cols)
-    print(head + f"{'view':>7}{'physics s':>11}{'ratio':>8}")
+    print(head + f"{'view':>7}{'physics s':>11}{'ratio':>8}{'refine s':>10}{'p95 cm':>8}")
     for t, row in result["types"].items():
         line = f"{t:<22}"
         for c in cols:
@@ -169,6 +211,11 @@ def main(argv: list[str] | None = None) -> int:
                      f"{v['decode_ms']['p50']:>9.1f}{v['readout_ms']['p50']:>9.1f}")
         line += f"{row.get('viewport_ms', float('nan')):>7.1f}"
         line += f"{row.get('physics_s', float('nan')):>11.2f}{row.get('physics_over_nsm', 0):>8.0f}"
+        if "refine" in row:
+            r = row["refine"]
+            line += (f"{r['total_s']:>10.2f}{r['p95_to_scratch_cm']:>8.2f}"
+                     f"{'' if r['settled'] else ' (not at rest)'}"
+                     f"{'' if r['accepted'] else ' (rejected)'}")
         print(line)
     return 0
 

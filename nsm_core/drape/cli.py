@@ -1,4 +1,9 @@
-"""`nsm drape PATTERN.json --out FILE.obj [--init MESH.obj]`."""
+"""`nsm drape PATTERN.json --out FILE.obj [--init MESH.obj|nsm]`.
+
+With `--init` the drape is the fast refine (`refine.py`): it starts from MESH (an earlier
+drape in box-mesh vertex order, or an `nsm export` OBJ of the pattern) or, for `nsm`,
+from the shipped model's prediction, and runs the short schedule, stopping at rest.
+"""
 
 from __future__ import annotations
 
@@ -12,22 +17,45 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     d = sub.add_parser("drape", help="drape one pattern on the body with Newton (physics)")
     d.add_argument("pattern")
     d.add_argument("--out", required=True, help="draped mesh (.obj/.ply/.glb)")
-    d.add_argument("--init", help="start from this mesh (same box-mesh vertex order), e.g. "
-                                  "the NSM prediction; defaults to a 1 s refine")
-    d.add_argument("--seconds", type=float, help="simulated seconds (default 2, or 1 with --init)")
+    d.add_argument("--init", metavar="MESH|nsm",
+                   help="refine from this mesh: an earlier drape (box-mesh vertex order), an "
+                        "OBJ from `nsm export` of this pattern, or `nsm` for the shipped "
+                        "model's prediction; runs the short refine schedule (<= 1.5 s at "
+                        "30 fps, stopping at rest)")
+    d.add_argument("--seconds", type=float,
+                   help="simulated seconds (default 2, or at most 1.5 with --init)")
     d.add_argument("--edge-length", type=float, default=1.5, help="box-mesh edge length, cm")
-    d.add_argument("--fps", type=float, default=60.0)
+    d.add_argument("--fps", type=float, default=None, help="frames per second (default 60, "
+                                                            "or 30 with --init)")
     d.add_argument("--self-collision", action="store_true", help="cloth self-contact (~2x cost)")
     d.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     d.set_defaults(func=cmd_drape)
 
 
+def _start(init: str, pattern, edge_length: float):
+    """Start positions (N, 3) cm of the refine: the model's prediction for `nsm`, else
+    the mesh file `init`."""
+    from .boxmesh import build_box_mesh
+    from .refine import start_from_file
+    from .transfer import init_from_readout
+
+    box = build_box_mesh(pattern, edge_length=edge_length)
+    if init != "nsm":
+        return start_from_file(init, box)
+    from ..pipeline import GarmentModel
+
+    return init_from_readout(box, GarmentModel.from_assets().mesh(pattern).readout)
+
+
 def cmd_drape(args: argparse.Namespace) -> int:
     """Drape, save, and print time and quality figures; exit 1 when the drape is rejected."""
+    import time
+
     from tqdm import tqdm
 
     from ..errors import NSMError, PatternError
     from ..pattern.io import load_pattern
+    from .refine import refine_config
     from .sim import DrapeConfig, drape_pattern
 
     try:
@@ -35,11 +63,21 @@ def cmd_drape(args: argparse.Namespace) -> int:
     except PatternError as exc:
         print(f"{args.pattern}: {exc}", file=sys.stderr)
         return 2
-    cfg = DrapeConfig(fps=args.fps, self_collision=args.self_collision)
+    base = DrapeConfig(self_collision=args.self_collision)
+    cfg = refine_config(base) if args.init else base
+    if args.fps is not None:
+        cfg.fps = args.fps
     if args.seconds is not None:
         cfg.sim_seconds = args.seconds
-    elif args.init:
-        cfg.sim_seconds = 1.0
+    t0 = time.perf_counter()
+    start = None
+    if args.init:
+        try:
+            start = _start(args.init, pattern, args.edge_length)
+        except NSMError as exc:
+            print(f"drape --init {args.init}: {exc}", file=sys.stderr)
+            return 2
+    start_s = time.perf_counter() - t0
     bar = tqdm(total=100, desc="drape", unit="%", disable=args.json)
 
     def progress(fraction: float, message: str) -> None:
@@ -48,7 +86,7 @@ def cmd_drape(args: argparse.Namespace) -> int:
         bar.refresh()
 
     try:
-        res = drape_pattern(pattern, init_mesh=args.init, config=cfg,
+        res = drape_pattern(pattern, init_mesh=start, config=cfg,
                             edge_length=args.edge_length, progress=progress)
     except NSMError as exc:
         bar.close()
@@ -61,6 +99,7 @@ def cmd_drape(args: argparse.Namespace) -> int:
     figures = {"out": args.out, "vertices": res.box.n_vertices,
                "sim_seconds": round(res.sim_seconds, 3), "wall_seconds": round(res.wall_seconds, 3),
                "setup_seconds": round(res.setup_seconds, 3), "settled": res.settled,
+               "init": args.init or None, "start_seconds": round(start_s, 3),
                "accepted": bool(q.accepted), "reason": q.reason,
                **{k: round(float(v), 4) for k, v in q.figures.items()}}
     if args.json:

@@ -272,16 +272,19 @@ def drape_pattern(pattern: SewingPattern, body=None, init_mesh=None,
                   check: bool = True) -> DrapeResult:
     """Box-mesh, drape and quality-check a pattern on a body (trimesh, cm; default the
     project body). `init_mesh` (N, 3) cm, a mesh or a mesh file: start there for a short refine
-    (default 1 s instead of 2 s). Returns a DrapeResult with `.quality` when `check`."""
+    (without `config`: `refine.refine_config()`, ≤ 1.5 s at 30 fps, stopping at rest).
+    Returns a DrapeResult with `.quality` when `check`."""
     if body is None:
         from ..body import load_body  # the project's T-pose body
 
         body = load_body(kind="collision")
     cfg = dataclasses.replace(config) if config is not None else DrapeConfig()
+    if init_mesh is not None and config is None:  # starting near rest: the short schedule
+        from .refine import refine_config
+
+        cfg = refine_config()
     if sim_seconds is not None:
         cfg.sim_seconds = float(sim_seconds)
-    elif init_mesh is not None and config is None:
-        cfg.sim_seconds = 1.0
     box = build_box_mesh(pattern, edge_length=edge_length)
     sdf = signed_distance
     if sdf is None:
