@@ -68,7 +68,8 @@ class GarmentModel:
         # The design space the model knows: its own encoder with the training's limits.
         self.space = None if space is None else DesignSpace(space.name, encoder,
                                                             space.score_limits,
-                                                            space.outline_limit_cm)
+                                                            space.outline_limit_cm,
+                                                            space.outline_limits)
         self.frames = frames
         self.registry = encoder.registry
         self.res = decoder.config.res

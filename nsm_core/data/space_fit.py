@@ -13,9 +13,9 @@ The `edits` space is left out of the fit on purpose: a random vertex move is a d
 no 12-component PCA holds, and fitting on them spends the components on noise (the
 Korosteleva `pants_flare` template went from 0.65 to 1.6 cm outline error). Coverage then
 measures what it should: how far an edit takes a design beyond the parametric space.
-Every source (v1, own, each reference template's gpg designs) gets the same total weight
-in the fit (`source_weights`), so that a template's own directions (few designs each) are
-not drowned by our families' variance.
+Each source (v1, own, each reference template's gpg designs) is weighted by the square
+root of its size (`source_weights`), so that a template's own directions (few designs
+each) are not drowned by our families' variance.
 """
 
 from __future__ import annotations
@@ -62,13 +62,15 @@ def design_source_key(p: SewingPattern) -> str:
 
 
 def source_weights(patterns: list[SewingPattern]) -> np.ndarray:
-    """(len(patterns),) weights that give every design source the same total weight, so a
-    reference template with 75 designs counts as much as our 2,500 v1 designs."""
+    """(len(patterns),) weights 1/√n per design of a source with n designs: a source's total
+    weight grows as √n, so a reference template with 75 designs is not drowned by our 2,500
+    v1 designs, nor does it outweigh them (equal totals made half of our own pants and skirts
+    fall outside the space)."""
     keys = [design_source_key(p) for p in patterns]
     count: dict[str, int] = {}
     for k in keys:
         count[k] = count.get(k, 0) + 1
-    return np.array([1.0 / count[k] for k in keys])
+    return np.array([1.0 / np.sqrt(count[k]) for k in keys])
 
 
 def _main(argv: list[str] | None = None) -> int:

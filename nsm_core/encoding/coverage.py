@@ -10,8 +10,10 @@ Two numbers per basic panel group, both from the group's PCA (`PCAEncoder`):
   99.5th percentile), so an outline the PCA represents well but with coefficients far past
   anything trained on is still flagged.
 
-A pattern is inside a space when every present group has outline p95 ≤ `OUTLINE_LIMIT_CM`
-and a score within its limit. A `DesignSpace` is an encoder plus those limits; spaces are
+A pattern is inside a space when every present group has its outline p95 within the
+group's limit (`OUTLINE_LIMIT_CM`, or the training designs' own 99.5th percentile where a
+group's training shapes are themselves reconstructed less well) and a score within its
+limit. A `DesignSpace` is an encoder plus those limits; spaces are
 stored in `assets/model/` ("v1": the shipped model's encoder; "v2": refitted on design
 space v2 by `python -m nsm_core.data.space_fit`).
 """
@@ -48,6 +50,7 @@ class GroupCoverage:
     score_limit: float
     inside: bool
     reason: str = ""
+    outline_limit_cm: float = OUTLINE_LIMIT_CM
 
 
 @dataclass
@@ -85,6 +88,7 @@ class Coverage:
                 "groups": {k: {"outline_p95_cm": round(g.outline_p95_cm, 4),
                                "outline_max_cm": round(g.outline_max_cm, 4),
                                "score": round(g.score, 4), "score_limit": round(g.score_limit, 4),
+                               "outline_limit_cm": round(g.outline_limit_cm, 4),
                                "inside": g.inside} for k, g in self.groups.items()}}
 
 
@@ -96,6 +100,11 @@ class DesignSpace:
     encoder: PCAEncoder
     score_limits: dict[str, float]
     outline_limit_cm: float = OUTLINE_LIMIT_CM
+    outline_limits: dict[str, float] = field(default_factory=dict)  # per group, cm
+
+    def outline_limit(self, group: str) -> float:
+        """The outline p95 error (cm) a covered group may have."""
+        return max(self.outline_limit_cm, self.outline_limits.get(group, 0.0))
 
     def coverage_gamma(self, gamma: np.ndarray) -> Coverage:
         """Coverage of an embedding γ (e.g. an interpolation) with no outline behind it: the
@@ -129,13 +138,14 @@ class DesignSpace:
             score = float(np.linalg.norm(gamma[enc.group_slice(g)]))
             limit = float(self.score_limits.get(g, np.inf))
             why = []
-            if p95 > self.outline_limit_cm:
+            if p95 > self.outline_limit(g):
                 why.append(f"outline {p95:.2f} cm off the space (limit "
-                           f"{self.outline_limit_cm:g} cm)")
+                           f"{self.outline_limit(g):.2f} cm)")
             if score > limit:
                 why.append(f"shape score {score:.1f} beyond the training's "
                            f"{SCORE_QUANTILE:g} % ({limit:.1f})")
-            out.groups[g] = GroupCoverage(p95, mx, score, limit, not why, ", ".join(why))
+            out.groups[g] = GroupCoverage(p95, mx, score, limit, not why, ", ".join(why),
+                                          self.outline_limit(g))
         return out
 
     def coverage(self, pattern: SewingPattern) -> Coverage:
@@ -151,15 +161,18 @@ def fit_space(name: str, patterns: list[SewingPattern], encoder: PCAEncoder | No
     if encoder is None:
         encoder = PCAEncoder().fit(patterns, weights)
     scores: dict[str, list[float]] = {}
+    errors: dict[str, list[float]] = {}
     for p in patterns:
-        raw = encoder.raw(p)
-        gamma = encoder.encode_raw({g: x for g, x in raw.items() if g in encoder.pca})
-        for g in raw:
-            if g in encoder.pca:
-                scores.setdefault(g, []).append(float(np.linalg.norm(
-                    gamma[encoder.group_slice(g)])))
+        raw = {g: x for g, x in encoder.raw(p).items() if g in encoder.pca}
+        gamma = encoder.encode_raw(raw)
+        rec = encoder.decode_raw(gamma, list(raw))
+        for g, x in raw.items():
+            scores.setdefault(g, []).append(float(np.linalg.norm(gamma[encoder.group_slice(g)])))
+            errors.setdefault(g, []).append(float(np.percentile(
+                np.linalg.norm(rec[g] - x, axis=-1), 95)))
     limits = {g: float(np.percentile(s, SCORE_QUANTILE)) for g, s in scores.items()}
-    return DesignSpace(name, encoder, limits)
+    outline = {g: float(np.percentile(e, SCORE_QUANTILE)) for g, e in errors.items()}
+    return DesignSpace(name, encoder, limits, outline_limits=outline)
 
 
 def save_limits(spaces: list[DesignSpace], model_dir: str | os.PathLike) -> None:
@@ -169,6 +182,7 @@ def save_limits(spaces: list[DesignSpace], model_dir: str | os.PathLike) -> None
     for sp in spaces:
         data[sp.name] = {"encoder": SPACE_FILES[sp.name], "score_quantile": SCORE_QUANTILE,
                          "outline_limit_cm": sp.outline_limit_cm,
+                         "outline_limits": {g: round(v, 5) for g, v in sp.outline_limits.items()},
                          "score_limits": {g: round(v, 5) for g, v in sp.score_limits.items()}}
     atomic_write_bytes(path, (json.dumps(data, indent=1) + "\n").encode())
 
@@ -191,7 +205,8 @@ def _load_space(name: str, model_dir: str) -> DesignSpace:
         raise ModelFileError(path, f"no design space '{name}' ({exc})") from None
     enc = PCAEncoder.load(Path(model_dir) / entry["encoder"])
     return DesignSpace(name, enc, {g: float(v) for g, v in entry["score_limits"].items()},
-                       float(entry.get("outline_limit_cm", OUTLINE_LIMIT_CM)))
+                       float(entry.get("outline_limit_cm", OUTLINE_LIMIT_CM)),
+                       {g: float(v) for g, v in entry.get("outline_limits", {}).items()})
 
 
 def space_for_encoder(encoder_file: str, model_dir: str | os.PathLike) -> DesignSpace | None:
@@ -211,8 +226,18 @@ def space_for_encoder(encoder_file: str, model_dir: str | os.PathLike) -> Design
 def coverage_report(pattern: SewingPattern, spaces: tuple[str, ...] = ("v2", "v1"),
                     model_dir: str | os.PathLike | None = None) -> dict:
     """`nsm pattern coverage` figures of one pattern for each stored space; `inside` is the
-    first space's verdict (v2, the one the model is trained on)."""
-    out: dict = {"spaces": {}}
+    first space's verdict (v2, the one the model is trained on). A garment in another layout
+    (GarmentCode's torso halves, numbered skirt panels) is measured as the slot pattern the
+    model encodes; UnsupportedPanelError when no slot layout fits it."""
+    from ..slots import match_slots
+
+    view = match_slots(pattern)
+    if not view.encodable:
+        raise view.error()
+    assert view.slot_pattern is not None  # an encodable view has one
+    pattern = view.slot_pattern
+    out: dict = {"layout": "direct" if view.direct else "merged into slot panels",
+                 "spaces": {}}
     for name in spaces:
         try:
             sp = load_space(name, model_dir)

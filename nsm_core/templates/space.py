@@ -147,7 +147,13 @@ def _sample_gpg(garment_type: str, rng: np.random.Generator, gpg_root, max_tries
     template = gpg.load_template(path)
     pattern, values = gpg.sample(template, rng, max_tries=max_tries)
     placed, correction = normalise_placement(pattern)
-    placed.garment_type = garment_type
+    # The template's own registry type maps its panels onto the slots (pants_flare's edge runs
+    # are not pants_straight_sides'); only a template the registry does not know is named
+    # after the family it was drawn for.
+    from ..panels import load_registry
+
+    if load_registry().resolve_type(placed.garment_type or path.stem) is None:
+        placed.garment_type = garment_type
     return Design(placed, {"space": "gpg", "template": path.name,
                            "params": _jsonable(values),
                            "placement": _jsonable(getattr(correction, "__dict__", {}))})
