@@ -43,6 +43,11 @@ case "${1:-run}" in
     apt_install $X_LIBS
     [ -n "${DISPLAY:-}" ] || apt_install $HEADLESS_PKGS
     setup_python
+    # The Khronos glTF validator checks our GLB exports (tests skip it where npm is missing).
+    if command -v npm >/dev/null 2>&1 && ! npm ls -g gltf-validator >/dev/null 2>&1; then
+      npm install -g -s gltf-validator@2.0.0-dev.3.10 >/dev/null 2>&1 \
+        || echo "note: could not install gltf-validator; its export checks will skip" >&2
+    fi
     export PYVISTA_MULTI_SAMPLES=0
     set +e
     "$VENV/bin/python" -m pytest -m "not slow" "$@"
