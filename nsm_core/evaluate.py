@@ -18,6 +18,10 @@ panel ids and pattern UVs). All distances are in cm.
   decoder's maps put the two sides), vertices with NaN coordinates, and whether
   per-vertex pattern UVs are present.
 
+Design spaces (`--space`): "v1" is dataset v1's sampler (`data/garments/`), "v2" the
+design-space v2 records (own, edits, gpg: `data/garments_v2/`); a report covers the
+records of the spaces asked for and gives the rows of each (`by_space`).
+
 Categories group our 19 types as the paper's dataset does: every `tee*` is a t-shirt,
 `wb_dress*` a dress, `skirt_waistband` a skirt, `wb_jumpsuit*` a jumpsuit, `wb_pants*`
 pants. Category rows and "All" cover the base types; "unseen" covers `UNSEEN_TYPES`.
@@ -41,6 +45,7 @@ from . import metrics
 from .data.dataset import select_records
 from .readout import ReadoutMesh, readout
 from .templates import BASE_TYPES, TEMPLATE_TYPES, UNSEEN_TYPES
+from .templates.space import DESIGN_SPACES
 
 if TYPE_CHECKING:
     from .model.losses import LossWeights
@@ -58,6 +63,14 @@ METRICS: tuple[str, ...] = ("chamfer", "p2s", "mgle")
 SURFACE_CHECKS: tuple[str, ...] = ("body_contact", "body_contact_raw", "max_edge_ratio")
 SURFACE_SAMPLES = 5000  # per direction, for P2S and the surface Chamfer
 DEFAULT_DATA = Path(__file__).resolve().parents[1] / "data" / "garments"
+DEFAULT_DATA_V2 = DEFAULT_DATA.with_name("garments_v2")
+# `nsm eval --space`: the record spaces of each (all: every record).
+SPACES: dict[str, tuple[str, ...]] = {"v1": ("v1",), "v2": DESIGN_SPACES}
+
+
+def space_group(space: str) -> str:
+    """'v1' or 'v2' for a record's design space ('v1', 'own', 'edits', 'gpg')."""
+    return next((g for g, members in SPACES.items() if space in members), space)
 
 # Type-name prefixes of each category, checked in this order ("wb_" types first, so that
 # e.g. wb_pants_straight is pants, not matched by any other rule).
@@ -156,6 +169,7 @@ class GarmentScore:
     id: str
     type: str
     scores: dict[str, dict] = field(default_factory=dict)
+    space: str = "v1"  # the record's design space
     gaps: dict[str, np.ndarray] = field(default_factory=dict)
     raw_gaps: dict[str, np.ndarray] = field(default_factory=dict)
     mask_iou: float | None = None
@@ -169,7 +183,8 @@ class GarmentScore:
 
     def to_dict(self) -> dict:
         """JSON-friendly summary (no per-pair arrays)."""
-        return _clean({"id": self.id, "type": self.type, "category": self.category,
+        return _clean({"id": self.id, "type": self.type, "space": self.space,
+                       "category": self.category,
                        "unseen": self.type in UNSEEN_TYPES, "mask_iou": self.mask_iou,
                        "readout_ms": self.readout_ms, "error": self.error, **self.scores})
 
@@ -279,9 +294,11 @@ def build_report(scores: list[GarmentScore], sources: Sequence[str]) -> dict:
 
 def evaluate(model, dataset, split: str = "test", types: Sequence[str] | None = None,
              limit: int | None = None, oracle_res: Sequence[int] = (), progress: bool = True,
-             seed: int = 0, frames=None) -> dict:
+             seed: int = 0, frames=None, spaces: Sequence[str] | None = None) -> dict:
     """The whole Table 3 report (a JSON-friendly dict) of `model` (a GarmentModel, or None
-    for ground-truth readouts only) on a GarmentDataset split."""
+    for ground-truth readouts only) on a GarmentDataset split (or several datasets': a
+    list), of the records in design `spaces` (default all); `by_space` holds the rows
+    (categories, All, unseen) of each space group (v1, v2) the records come from."""
     from tqdm import tqdm
 
     from .uv import load_frames
@@ -290,16 +307,23 @@ def evaluate(model, dataset, split: str = "test", types: Sequence[str] | None = 
     frames = frames or (model.frames if model is not None else load_frames())
     sources = (list(MASK_SOURCES) if model is not None else []) + \
         [f"oracle@{int(r)}" for r in oracle_res]
-    recs = select_records(dataset, split, types, limit)
+    datasets = list(dataset) if isinstance(dataset, (list, tuple)) else [dataset]
+    recs = [(ds, r) for ds in datasets for r in select_records(ds, split, types, limit, spaces)]
     scores = []
-    for rec in tqdm(recs, desc=f"eval {split}", unit="garment", disable=not progress):
+    for ds, rec in tqdm(recs, desc=f"eval {split}", unit="garment", disable=not progress):
         try:
-            g = dataset.load(rec)
+            g = ds.load(rec)
         except Exception as exc:  # noqa: BLE001 — a garment whose box mesh changed, say
-            scores.append(GarmentScore(rec.id, rec.type, error=f"{type(exc).__name__}: {exc}"))
+            scores.append(GarmentScore(rec.id, rec.type, space=rec.space,
+                                       error=f"{type(exc).__name__}: {exc}"))
             continue
         scores.append(evaluate_garment(model, g, MASK_SOURCES, oracle_res, frames, seed))
+        scores[-1].space = rec.space
     report = build_report(scores, sources)
+    groups = sorted({space_group(s.space) for s in scores})
+    report["by_space"] = {
+        g: build_report([s for s in scores if space_group(s.space) == g], sources)["rows"]
+        for g in groups}
     report.update({
         "split": split, "res": None if model is None else int(model.res),
         "sources": sources, "units": "cm", "n_garments": len(recs),
@@ -381,6 +405,15 @@ def format_table(report: dict, title: str = "") -> str:
             a = row[sources[0]] if sources else {}
             parts.append(f"{c} (n={row['n']}): {_f(a.get('chamfer'), 0)}")
         lines.append(f"unseen by category, Chamfer ({sources[0]}): " + "; ".join(parts))
+    if len(report.get("by_space", {})) > 1 and sources:
+        for g, rows in report["by_space"].items():
+            row = rows[ALL_ROW]
+            a = row[sources[0]]
+            contact = None if a.get("body_contact") is None else 100 * a["body_contact"]
+            edge = _f(a.get("max_edge_ratio_max"), 0, 1)
+            lines.append(f"design space {g} (n={row['n']}, {sources[0]}): Chamfer / P2S / "
+                         f"MGLE {' / '.join(_f(a[k], 0) for k in METRICS)} cm, inside "
+                         f"{_f(contact, 0, 2)} %, max edge× {edge}")
     if report["failures"]:
         lines.append(f"{len(report['failures'])} garment(s) failed: "
                      + "; ".join(f"{f['id']}: {f['error']}" for f in report["failures"][:5]))

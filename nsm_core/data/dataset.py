@@ -28,10 +28,12 @@ class Garment:
 
 
 def select_records(dataset: GarmentDataset, split: str = "test",
-                   types: Sequence[str] | None = None, limit: int | None = None
-                   ) -> list[GarmentRecord]:
-    """The split's accepted records of the given types, at most `limit` per type."""
-    recs = dataset.records(split, list(types) if types else None)
+                   types: Sequence[str] | None = None, limit: int | None = None,
+                   spaces: Sequence[str] | None = None) -> list[GarmentRecord]:
+    """The split's accepted records of the given types (and design spaces), at most
+    `limit` per type."""
+    recs = dataset.records(split, list(types) if types else None,
+                           list(spaces) if spaces else None)
     if limit is None:
         return recs
     kept: list[GarmentRecord] = []

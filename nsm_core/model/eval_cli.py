@@ -18,7 +18,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--model", default=None,
                    help="run folder with model.pt, encoder.npz, uv_frames.json "
                         "(default: the shipped assets/model)")
-    p.add_argument("--data", default=None, help="dataset folder (default: data/garments)")
+    p.add_argument("--data", default=None,
+                   help="dataset folder (default: data/garments for v1, data/garments_v2 "
+                        "for v2, both for all)")
+    p.add_argument("--space", default=None, choices=("v1", "v2", "all"),
+                   help="design space of the garments: v1 (dataset v1's sampler), v2 (own, "
+                        "edits, gpg) or all; the report gives each space's All row too "
+                        "(default: every garment of --data)")
     p.add_argument("--res", type=int, nargs="+", default=[], metavar="R",
                    help="also read out the ground-truth maps baked at R² (the readout's own "
                         "error, no decoder), e.g. --res 64 128")
@@ -59,10 +65,15 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from ..errors import NSMError
 
     torch.set_num_threads(max(1, args.threads))
-    data = args.data or str(ev.DEFAULT_DATA)
+    folders = _folders(args.data, args.space)
+    data = ", ".join(folders)
     progress = not args.no_progress
     # Tables go to stdout; with --json, stdout holds only the JSON object.
     log = (lambda msg: print(msg, file=sys.stderr)) if args.json else print
+    if args.space is not None and (args.ablation or args.task != "nsm"):
+        print("nsm eval: --space applies to the decoder's Table 3 (no --ablation or --task)",
+              file=sys.stderr)
+        return 2
     try:
         if args.ablation:
             if not args.ablation_out:
@@ -81,7 +92,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
         from ..data import GarmentDataset
         from ..pipeline import GarmentModel
 
-        dataset = GarmentDataset(data)
+        datasets = [GarmentDataset(f) for f in folders]
+        dataset = datasets[0]
         if args.task != "nsm":
             return _eval_task(args, dataset, data)
         if args.oracle_only:
@@ -92,20 +104,37 @@ def cmd_eval(args: argparse.Namespace) -> int:
                      else GarmentModel.from_assets(threads=args.threads))
             model_dir = args.model or "assets/model"
             oracle = args.res
-        report = ev.evaluate(model, dataset, args.split, args.types, args.limit, oracle,
-                             progress, args.seed)
+        report = ev.evaluate(model, datasets, args.split, args.types, args.limit, oracle,
+                             progress, args.seed,
+                             spaces=ev.SPACES.get(args.space) if args.space else None)
     except (NSMError, DatasetError, ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     report["model"] = model_dir
     report["data"] = data
+    report["space"] = args.space or "all"
     if args.json:
         print(json.dumps(report, allow_nan=False))
     else:
-        title = (f"Table 3 — {args.split} split, model {model_dir or '(none: ground-truth maps)'}"
+        title = (f"Table 3 — {args.split} split"
+                 + (f", design space {args.space}" if args.space else "")
+                 + f", model {model_dir or '(none: ground-truth maps)'}"
                  + (f" ({report['res']}²)" if report["res"] else ""))
         print(ev.format_table(report, title))
     return 0
+
+
+def _folders(data: str | None, space: str | None) -> list[str]:
+    """The dataset folders to read: --data, else the default folder(s) of the space."""
+    from .. import evaluate as ev
+
+    if data:
+        return [data]
+    if space == "v2":
+        return [str(ev.DEFAULT_DATA_V2)]
+    if space == "all":
+        return [str(ev.DEFAULT_DATA), str(ev.DEFAULT_DATA_V2)]
+    return [str(ev.DEFAULT_DATA)]
 
 
 def _eval_task(args: argparse.Namespace, dataset, data: str) -> int:

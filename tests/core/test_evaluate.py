@@ -214,3 +214,26 @@ def test_ablation_trains_four_settings_and_skips_finished_ones(tmp_path, monkeyp
     assert len(calls) == 4  # more epochs asked: each run continues
     text = ev.format_ablation(ab)
     assert "2 epoch(s)" in text and "L_rec" in text and "+ L_nor" in text
+
+
+def test_space_selects_the_design_space_and_reports_each(tiny_model, dataset_split, capsys):
+    from nsm_core.model.eval_cli import _folders
+
+    ds, split, types = dataset_split
+    v1 = ev.evaluate(tiny_model, [ds], split, types[:1], limit=1, progress=False,
+                     spaces=ev.SPACES["v1"])
+    assert v1["n_garments"] == 1 and v1["garments"][0]["space"] == "v1"
+    assert list(v1["by_space"]) == ["v1"] and list(v1["by_space"]["v1"]) == ROWS
+    row = next(r for name, r in v1["by_space"]["v1"].items()
+               if name in (ev.ALL_ROW, ev.UNSEEN_ROW) and r["n"])
+    assert row["n"] == 1
+    assert row["pattern"]["chamfer"] == pytest.approx(v1["garments"][0]["pattern"]["chamfer"])
+    v2 = ev.evaluate(tiny_model, ds, split, types[:1], limit=1, progress=False,
+                     spaces=ev.SPACES["v2"])  # data/garments holds no v2 design
+    assert v2["n_garments"] == 0 and v2["by_space"] == {}
+    assert ev.space_group("gpg") == ev.space_group("edits") == "v2"
+    assert _folders(None, "v2") == [str(ev.DEFAULT_DATA_V2)]
+    assert _folders(None, "all") == [str(ev.DEFAULT_DATA), str(ev.DEFAULT_DATA_V2)]
+    assert _folders("x", "all") == ["x"] and _folders(None, None) == [str(ev.DEFAULT_DATA)]
+    assert main(["eval", "--space", "v2", "--task", "image", "--no-progress"]) == 2
+    assert "--space applies" in capsys.readouterr().err
