@@ -320,7 +320,8 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
         outlier = (bad_deg * 2 > deg) & (deg > 0)
         # An overstretched edge whose ends both look sound still has a culprit: the end
         # with the larger share of overstretched edges.
-        cand = e[over & ~outlier[e[:, 0]] & ~outlier[e[:, 1]]]
+        oe = e[over]
+        cand = oe[~outlier[oe[:, 0]] & ~outlier[oe[:, 1]]]
         if len(cand):
             share = bad_deg / np.maximum(deg, 1)
             outlier[np.where(share[cand[:, 0]] >= share[cand[:, 1]], cand[:, 0],
