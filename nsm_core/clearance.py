@@ -36,6 +36,7 @@ BAND_CM = 0.7  # the push fades out this far beyond the clearance
 SPIKE_STRETCH = 2.0  # 3D ÷ 2D length of an edge beyond which it counts as overstretched
 SPIKE_SLACK_CM = 0.5  # ... and by more than this, so millimetre edges are not flagged
 REPAIR_PASSES = 8  # spike repair passes (a spike a few vertices wide needs more than one)
+REPAIR_PATIENCE = 2  # passes without fewer overstretched edges before giving up
 SPIKE_MEDIAN_FACTOR = 3.5  # an edge this many median edges long is a spike unless 2D says so
 
 
@@ -346,7 +347,7 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
         over[touched] = np.einsum("ij,ij->i", d3, d3) > limit[touched]
         now = int(over.sum())
         stalled = stalled + 1 if now >= left else 0
-        if stalled >= 2:  # two passes without gain: what is left has no sound neighbours
+        if stalled >= REPAIR_PATIENCE:  # what is left has no sound neighbours
             break
         left = now
     if report is not None:
