@@ -25,8 +25,9 @@ further out). A summary per kind gives the share of edits tracked within 80–12
 
     .venv/bin/python benchmarks/fidelity.py [--quick] [--json] [--types T ...]
 
-A full run (14 garments, 95 drapes) takes ~10 min at 5 s per drape, most of it in the
-drapes; a rerun with a warm cache a few minutes. `--quick`: 3 garments, 3 kinds.
+A full run (14 garments, 95 drapes) is ~8 min of drapes at 5 s each; on the shared cores
+under load (12–20 s a drape) ~29 min; with a warm cache ~75 s. `--quick`: 3 garments,
+3 kinds.
 """
 
 from __future__ import annotations
