@@ -153,6 +153,37 @@ def _sampled_ranges(recs) -> list[str]:
     return out
 
 
+def _coverage_section() -> list[str]:
+    """Markdown: the reference patterns against the v1 and v2 design spaces (when
+    ../shared/reference is present), from `nsm pattern coverage`'s figures."""
+    from nsm_core.encoding.coverage import coverage_report
+    from nsm_core.errors import NSMError
+    from nsm_core.pattern.io import load_pattern
+
+    ref = REPO.parent / "shared" / "reference" / "korosteleva"
+    files = (sorted(ref.glob("templates/*/*.json"))
+             + sorted(ref.glob("samples/*/specification.json"))
+             + sorted(ref.glob("early_format/*.json")))
+    if not files:
+        return []
+    out = ["## Coverage of the reference patterns", "",
+           ("`nsm pattern coverage`: p95 outline reconstruction error (cm) of the worst panel "
+            "group, design space v2 (the refitted encoder, `assets/model/encoder_v2.npz`) beside "
+            "v1 (the shipped model's encoder):"), "",
+           "| file | v2 outline p95 | v2 | v1 outline p95 | v1 |", "|---|---|---|---|---|"]
+    for f in files:
+        try:
+            r = coverage_report(load_pattern(f, validate=False))
+        except NSMError as exc:
+            out.append(f"| {f.relative_to(ref)} | – | {exc} | – | – |")
+            continue
+        v2, v1 = r["spaces"]["v2"], r["spaces"]["v1"]
+        out.append(f"| {f.relative_to(ref)} | {v2['outline_p95_cm']:.2f} | "
+                   f"{'inside' if v2['inside'] else 'outside'} | {v1['outline_p95_cm']:.2f} | "
+                   f"{'inside' if v1['inside'] else 'outside'} |")
+    return [*out, ""]
+
+
 def render_v2(root: Path) -> str:
     """The design-space-v2 section of the datasheet, as Markdown."""
     import numpy as np
@@ -236,6 +267,7 @@ def render_v2(root: Path) -> str:
         "and add `--scheduler tcp://HOST:8786`: the same shards, seeds and resume behaviour "
         "as the local pool (a test checks a 2-worker `LocalCluster` against a local build)."),
         ""]
+    lines += _coverage_section()
     floor = REPO / "docs" / "dataset_floor.json"
     if floor.is_file():
         f = json.loads(floor.read_text())

@@ -74,7 +74,8 @@ SPACES: tuple[str, ...] = ("v1", "own")
 def param_space(garment_type: str, space: str = "v1") -> dict[str, tuple[float, float, float]]:
     """Parameters of a type: name → (lo, hi, default); lengths in cm, ratios unitless.
 
-    `space` "v1" gives dataset v1's ranges, "own" the widened v2 ranges (a superset).
+    `space` "v1" gives dataset v1's ranges, "own" the v2 sampling ranges (widened, but a
+    skirt's waist narrower: see `garments.NARROW_BY_TYPE`).
     """
     gt = _type(garment_type)
     if space not in SPACES:
@@ -89,7 +90,8 @@ def param_doc(name: str) -> str:
 
 
 def _resolve(garment_type: str, params: Mapping[str, float] | None) -> dict[str, float]:
-    space = _type(garment_type).wide
+    gt = _type(garment_type)
+    space = {k: (*gt.valid[k], d) for k, (_, _, d) in gt.params.items()}
     params = dict(params or {})
     unknown = sorted(set(params) - set(space))
     if unknown:
@@ -125,7 +127,7 @@ def build(garment_type: str, params: Mapping[str, float] | None = None) -> Sewin
         name=_name(garment_type, values),
         panels={pc.panel.name: pc.panel for pc in pieces},
         stitches=stitch_all(by_name, seams),
-        parameters={k: {"value": v, "range": [gt.wide[k][0], gt.wide[k][1]]}
+        parameters={k: {"value": v, "range": list(gt.valid[k])}
                     for k, v in values.items()},
         parameter_order=list(values),
         properties={"template": garment_type, "body_frame": "nsm_tpose_cm_yup_zfront"},

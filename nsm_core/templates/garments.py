@@ -91,16 +91,29 @@ WIDE: dict[str, tuple[float, float]] = {
 WIDE_BY_TYPE: dict[str, dict[str, tuple[float, float]]] = {
     "top": {"length": (35.0, 100.0), "hem_ratio": (0.8, 1.8)},
     "jacket": {"length": (40.0, 110.0), "hem_ratio": (0.85, 1.7)},
-    "skirt": {"skirt_length": (25.0, 100.0), "waist_girth": (69.0, 78.0)},
+    "skirt": {"skirt_length": (25.0, 100.0)},
     "dress": {"skirt_length": (25.0, 95.0), "flare": (1.0, 3.5)},
 }
 
 
+# Where v2 samples *less* than v1: a skirt waist more than ~8 cm looser than the body's
+# hangs on the hips, and a heavy flared skirt then slides (v1's "slid down" rejects).
+NARROW_BY_TYPE: dict[str, dict[str, tuple[float, float]]] = {
+    "skirt": {"waist_girth": (69.0, 76.0)},
+}
+
+
 def widen(params: dict[str, Range], family: str) -> dict[str, Range]:
-    """The v2 ranges of a parameter space: v1's widened (never narrowed), defaults kept."""
+    """The v2 ("own") sampling ranges of a parameter space: v1's widened, except the few
+    `NARROW_BY_TYPE` entries that v2 samples narrower; defaults kept (clamped into range)."""
     over = {**WIDE, **WIDE_BY_TYPE.get(family, {})}
+    narrow = NARROW_BY_TYPE.get(family, {})
     out = {}
     for k, (lo, hi, d) in params.items():
+        if k in narrow:
+            nlo, nhi = narrow[k]
+            out[k] = (nlo, nhi, min(max(d, nlo), nhi))
+            continue
         wlo, whi = over.get(k, (lo, hi))
         out[k] = (min(lo, wlo), max(hi, whi), d)
     return out
@@ -421,7 +434,13 @@ class GarmentType:
     name: str
     params: dict[str, Range]  # v1 ranges (what dataset v1 sampled)
     build: Callable[[dict], Built]
-    wide: dict[str, Range]  # v2 ranges ("own" space): a superset of `params`
+    wide: dict[str, Range]  # v2 sampling ranges ("own" space), see `widen`
+
+    @property
+    def valid(self) -> dict[str, tuple[float, float]]:
+        """The values `build` accepts: the union of the v1 and v2 ranges."""
+        return {k: (min(lo, self.wide[k][0]), max(hi, self.wide[k][1]))
+                for k, (lo, hi, _) in self.params.items()}
 
 
 def _types() -> dict[str, GarmentType]:

@@ -18,6 +18,7 @@ from nsm_core.pattern.geometry import (
     signed_area,
 )
 from nsm_core.templates import body_frame as B
+from nsm_core.templates.garments import GARMENT_TYPES
 
 N_SAMPLES_FAST = 95  # sampled patterns in the default run (5 per type)
 N_SAMPLES_FULL = 1000  # sampled patterns in the slow run
@@ -235,12 +236,12 @@ def test_param_spaces_well_formed():
 def test_param_ranges_honoured_and_recorded():
     for p in _samples(38, seed=5):
         space = T.param_space(p.garment_type)
-        wide = T.param_space(p.garment_type, "own")
+        valid = GARMENT_TYPES[p.garment_type].valid
         assert set(p.parameters) == set(space) and p.parameter_order == list(space)
         for name, rec in p.parameters.items():
             lo, hi, _ = space[name]
-            # The pattern records the type's whole (v2) range; v1 draws stay in v1's.
-            assert rec["range"] == [wide[name][0], wide[name][1]]
+            # The pattern records every value the type accepts (v1 ∪ v2); v1 draws stay in v1's.
+            assert rec["range"] == list(valid[name])
             assert lo <= rec["value"] <= hi
 
 
