@@ -100,6 +100,9 @@ WIDE_BY_TYPE: dict[str, dict[str, tuple[float, float]]] = {
 # hangs on the hips, and a heavy flared skirt then slides (v1's "slid down" rejects).
 NARROW_BY_TYPE: dict[str, dict[str, tuple[float, float]]] = {
     "skirt": {"waist_girth": (69.0, 76.0)},
+    # Trousers sit 3 cm below the waist; with more than ~10 cm of ease long legs pull them
+    # down 7-37 cm (the first v2 shards).
+    "pants": {"waist_girth": (72.0, 82.0)},
 }
 
 
@@ -480,6 +483,8 @@ def _family(garment_type: str) -> str:
         return "top"
     if garment_type.startswith("skirt"):
         return "skirt"
+    if "pants" in garment_type:
+        return "pants"
     if "dress" in garment_type:
         return "dress"
     return "other"

@@ -33,9 +33,9 @@ def test_own_ranges_widen_v1_and_reach_what_designers_make():
         assert set(v1) == set(own)
         for k, (lo, hi, d) in v1.items():
             wlo, whi, wd = own[k]
-            if t.startswith("skirt") and k == "waist_girth":
-                # Narrower on purpose: a skirt waist close to the body's (68.2 cm) holds.
-                assert 68.2 < wlo < whi <= 78 and wd == d
+            if k == "waist_girth" and ("skirt" in t or "pants" in t):
+                # Narrower on purpose: a waist close to the body's (68.2 cm) holds the garment.
+                assert 68.2 < wlo < whi <= 82 and wlo <= wd <= whi
                 assert T.build(t, {k: hi})  # v1's loose waists still build
                 continue
             assert wlo <= lo and whi >= hi and wd == d, (t, k)
