@@ -85,6 +85,13 @@ def cmd_export(args: argparse.Namespace) -> int:
             "faces": len(result.readout.mesh.faces),
             "source": "physics" if physics else "model",
             **{k: round(v, 2) for k, v in result.timings.items()}}
+    if not physics:
+        info["in_range"] = bool(result.in_range)
+        if not result.in_range:
+            info["range_reason"] = result.range_reason
+            print("nsm export: warning: the design is outside what the model was trained on, "
+                  f"so this mesh is a guess ({result.range_reason}); `--physics always` "
+                  "drapes it with Newton instead", file=sys.stderr)
     if isinstance(result, PhysicsMeshResult):
         info.update({"physics_reason": result.reason, "cached": result.cached,
                      "drape_accepted": result.accepted,

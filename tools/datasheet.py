@@ -267,6 +267,11 @@ def render_v2(root: Path) -> str:
         "and add `--scheduler tcp://HOST:8786`: the same shards, seeds and resume behaviour "
         "as the local pool (a test checks a 2-worker `LocalCluster` against a local build)."),
         ""]
+    lines += ["## Contact sheet (v2)", "",
+              ("Accepted v2 drapes, two per type, front and side (`python -m tools.render "
+               f"dataset --data {root.relative_to(REPO)} --out "
+               "docs/dataset_v2_contact_sheet.png`):"), "",
+              "![dataset v2 contact sheet](dataset_v2_contact_sheet.png)", ""]
     lines += _coverage_section()
     floor = REPO / "docs" / "dataset_floor.json"
     if floor.is_file():

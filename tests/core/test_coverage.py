@@ -115,3 +115,19 @@ def test_pipeline_says_when_the_model_is_guessing():
     assert not out.in_range and "shirt" in out.range_reason
     mixed = model.mesh(model.interpolate(res.gamma, res.gamma * 8.0, 0.0))
     assert not mixed.in_range  # an embedding far past the training's spread
+
+
+def test_export_says_on_stderr_when_the_design_is_out_of_range(tmp_path):
+    from nsm_core.pattern.io import save_pattern
+
+    # A knee-length tee with sleeves past the wrist: design space v2, not what the shipped
+    # (v1) model was trained on.
+    far = T.build("tee", {"length": 100.0, "sleeve_length": 62.0, "front_neck_depth": 28.0})
+    f = tmp_path / "far.json"
+    save_pattern(far, f)
+    out = subprocess.run([sys.executable, "-m", "nsm_core.cli", "export", str(f), "--out",
+                          str(tmp_path / "far.obj"), "--physics", "never", "--json"],
+                         capture_output=True, text=True, check=True)
+    info = json.loads(out.stdout)
+    assert info["in_range"] is False and "shirt" in info["range_reason"]
+    assert "outside what the model was trained on" in out.stderr
