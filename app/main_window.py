@@ -215,8 +215,12 @@ class MainWindow(QMainWindow):
         self._update_title()
 
     def _update_title(self, *_args) -> None:
-        self.setWindowTitle(f"{self.doc.title}[*] — {APP_NAME}")
-        self.setWindowModified(self.doc.is_modified())
+        # Each step of a drag lands here: only a real change talks to the X server.
+        title, modified = f"{self.doc.title}[*] — {APP_NAME}", self.doc.is_modified()
+        if title != self.windowTitle():
+            self.setWindowTitle(title)
+        if modified != self.isWindowModified():
+            self.setWindowModified(modified)
 
     def _on_doc_changed(self, structural: bool) -> None:
         self.viewport.defer_polish()

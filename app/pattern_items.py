@@ -401,7 +401,13 @@ def configure_view(view) -> None:
     from PySide6.QtWidgets import QGraphicsView
 
     view.setRenderHints(QPainter.RenderHint.Antialiasing | QPainter.RenderHint.TextAntialiasing)
-    view.setViewportUpdateMode(QGraphicsView.ViewportUpdateMode.FullViewportUpdate)
+    # Only what changed is repainted (during a drag: the dragged panel, its handles and
+    # tag, the ghosts): a full repaint of every antialiased path on each mouse move was
+    # ~30 % of the GUI thread's painting. The scale bar sits at a fixed viewport place,
+    # so a scroll (which shifts the old pixels) repaints the whole viewport.
+    view.setViewportUpdateMode(QGraphicsView.ViewportUpdateMode.SmartViewportUpdate)
+    for bar in (view.horizontalScrollBar(), view.verticalScrollBar()):
+        bar.valueChanged.connect(lambda _v: view.viewport().update())
     view.setCacheMode(QGraphicsView.CacheModeFlag.CacheBackground)  # the grid
     view.setTransformationAnchor(QGraphicsView.ViewportAnchor.AnchorUnderMouse)
     view.setResizeAnchor(QGraphicsView.ViewportAnchor.AnchorViewCenter)

@@ -27,7 +27,8 @@ from nsm_core.readout import ReadoutMesh
 
 BODY_COLOR = "#d9cfc7"
 SEAM_COLOR = "#202020"
-POLISH_MS = 250  # after the last new mesh, one full-resolution, anti-aliased render
+POLISH_MS = 500  # after the last new mesh (a pause, not a slow drag), one full-resolution,
+# anti-aliased render
 DRAFT_BUDGET_MS = 30.0  # a draft render aims at this; its scale adapts (cost ~ scale²)
 DRAFT_SCALES = (0.35, 1.0)  # the draft's fraction of the pixels' side, lowest and highest
 _SEAM_JUMP = 3.0  # seam polyline breaks where consecutive samples are this × median apart
@@ -93,11 +94,17 @@ class Viewport(QWidget):
         self._polish.setInterval(POLISH_MS)
         self._polish.timeout.connect(self._on_polish_timer)
         self.busy = lambda: False  # the window says when meshes are still on their way
-        body = load_body("display")
-        self._body_mesh = pv.PolyData(np.asarray(body.vertices), _faces_vtk(body.faces))
-        self._body_actor = self.plotter.add_mesh(self._body_mesh, color=BODY_COLOR,
-                                                 smooth_shading=True, specular=0.1,
-                                                 name="body")
+        # Drafts show the 8k-face collision body (within 1 mm of the display one): at a
+        # third of the pixels software GL is vertex-bound, and the 27k-face display body
+        # was half of a draft's render (~10 of ~21 ms); still frames show the full body.
+        self._body_visible = True
+        self._body_actor, self._body_draft_actor = (
+            self.plotter.add_mesh(pv.PolyData(np.asarray(b.vertices), _faces_vtk(b.faces)),
+                                  color=BODY_COLOR, smooth_shading=True, specular=0.1,
+                                  name=name)
+            for b, name in ((load_body("display"), "body"),
+                            (load_body("collision"), "body_draft")))
+        self._body_draft_actor.SetVisibility(False)
         self._garment = pv.PolyData()
         self._garment_actor = None
         self._seams = pv.PolyData()
@@ -221,6 +228,11 @@ class Viewport(QWidget):
         else:
             rw.SetSize(w, h)
         self.plotter.renderer.SetUseFXAA(not on)
+        self._show_body()
+
+    def _show_body(self) -> None:
+        self._body_actor.SetVisibility(self._body_visible and not self._draft)
+        self._body_draft_actor.SetVisibility(self._body_visible and self._draft)
 
     def defer_polish(self) -> None:
         """The user is still editing: keep drafting (the polish waits POLISH_MS more)."""
@@ -320,7 +332,8 @@ class Viewport(QWidget):
     # --- toggles -----------------------------------------------------------------------
     def set_body_visible(self, on: bool) -> None:
         """Show or hide the body."""
-        self._body_actor.SetVisibility(bool(on))
+        self._body_visible = bool(on)
+        self._show_body()
         self.request_render()
 
     def set_seams_visible(self, on: bool) -> None:
