@@ -27,7 +27,22 @@ def throughput(root: Path) -> tuple[float, float]:
             n += len(read_meta(cur))
             seconds += gap
     hours = seconds / 3600
+    if hours < 0.05:
+        # A fresh checkout gives every shard the same write time: estimate from the drapes'
+        # own wall times instead (two workers side by side).
+        recs = [r for f in shards for r in read_meta(f)]
+        walls = [float(r.stats["wall_s"]) for r in recs if "wall_s" in r.stats]
+        if walls:
+            return 2 * 3600 / (sum(walls) / len(walls)), float("nan")
+        return float("nan"), float("nan")
     return (n / hours if hours > 0 else float("nan")), hours
+
+
+def _over(hours: float) -> str:
+    """How a throughput figure was measured, for the datasheet's sentence."""
+    if hours != hours:  # NaN: estimated from the per-garment wall times
+        return "estimated from the per-garment drape times, two workers"
+    return f"measured over {hours:.2f} h of this build"
 
 
 def target(info: dict, types) -> int:
@@ -59,7 +74,7 @@ def render(root: Path) -> str:
         (f"- drape wall time per garment (one worker, 2-core machine shared with a second "
         f"worker): median {info['sim_seconds']['median']} s, p95 {info['sim_seconds']['p95']} s"),
         (f"- throughput with `--workers 2`: {rate:.0f} attempted garments per hour "
-        f"(measured over {hours:.2f} h of this build, the machine also running other work)"),
+        f"({_over(hours)}, the machine also running other work)"),
         (f"- box-mesh vertices per garment: median {info['vertices']['median']}, "
         f"min {info['vertices']['min']}, max {info['vertices']['max']}"), "",
         "| type | set | accepted | train | test | rejected |", "|---|---|---|---|---|---|"]
@@ -204,8 +219,9 @@ def render_v2(root: Path) -> str:
         "(`body`: name and a digest of its collision mesh vertices)."), "",
         (f"- garments: **{g['accepted']} accepted** of {g['attempted']} attempted "
         f"(train {g['train']}, test {g['test']}); {info['shards']} shards, {info['size_mb']} MB"),
-        (f"- throughput with `--workers 2`: {rate:.0f} attempted garments per hour over "
-        f"{hours:.2f} h (machine shared with other work)"),
+        (f"- throughput with `--workers 2`: {rate:.0f} attempted garments per hour "
+        f"({_over(hours)}; the machine ran five engineers' tests and benchmarks beside it, "
+        "load 6-9 on 2 cores)"),
         (f"- drape wall time per garment: median {info['sim_seconds']['median']} s, p95 "
         f"{info['sim_seconds']['p95']} s"), "",
         "## Design spaces", "",
