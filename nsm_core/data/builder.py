@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..templates.space import design_seed as garment_seed
 from .shards import (
     SHARD_GLOB,
     SHARD_SIZE,
@@ -101,17 +102,6 @@ def _body_id(body) -> dict:
     return {"name": "nsm_tpose", "kind": "collision", "vertices_sha1": h.hexdigest()[:12]}
 
 
-def garment_seed(seed: int, garment_type: str, index: int, space: str = "v1") -> list[int]:
-    """The generator seed of one garment: v1 [seed, type, index]; v2 adds the space."""
-    from .. import templates
-    from ..templates.space import DESIGN_SPACES
-
-    type_no = templates.TEMPLATE_TYPES.index(garment_type)
-    if space == "v1":
-        return [int(seed), type_no, int(index)]
-    return [int(seed), type_no, 1 + DESIGN_SPACES.index(space), int(index)]
-
-
 def simulate_garment(garment_type: str, index: int, seed: int, edge_length: float,
                      sim_seconds: float | None, space: str = "v1", profile: str = "v1",
                      gpg_root: str | None = None
@@ -142,7 +132,7 @@ def simulate_garment(garment_type: str, index: int, seed: int, edge_length: floa
         slots_of(pattern)
         st = _worker_state()
         rec.body = st.get("body_id", rec.body)
-        cfg, thresholds = drape_settings(profile, pattern, sim_seconds)
+        cfg, thresholds = drape_settings(profile, sim_seconds)
         t0 = time.perf_counter()
         res = drape_pattern(pattern, body=st["body"], config=cfg, edge_length=edge_length,
                             signed_distance=st["sdf"], thresholds=thresholds)

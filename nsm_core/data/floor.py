@@ -28,7 +28,7 @@ def floor_of(ds, record, fine_edge: float = 1.0) -> dict:
     g = ds.load(record)
     stored = g.box.to_trimesh(g.positions)
     profile = "v1" if record.space == "v1" else "v2"
-    cfg, _ = drape_settings(profile, g.pattern)
+    cfg, _ = drape_settings(profile)
     cfg = dataclasses.replace(cfg, self_collision=bool(record.stats.get("self_contact", False)))
     longer_s = 1.5 * float(record.stats.get("sim_seconds", cfg.sim_seconds))
     longer = drape_pattern(g.pattern, config=dataclasses.replace(

@@ -37,15 +37,14 @@ def v2_training_patterns(per_type: int, seed: int, gpg_root: str | None,
     """Designs of design space v2's parametric spaces for the base types: `per_type` from
     `own` and (with `gpg_root`) `gpg`, drawn with the dataset builder's seeds."""
     from .. import templates
-    from ..templates.space import sample_design
-    from .builder import garment_seed
+    from ..templates.space import design_seed, sample_design
 
     spaces = ["own"] + (["gpg"] if gpg_root else [])
     out = []
     for t in types or list(templates.BASE_TYPES):
         for sp in spaces:
             for i in range(per_type):
-                rng = np.random.default_rng(garment_seed(seed, t, i, sp))
+                rng = np.random.default_rng(design_seed(seed, t, i, sp))
                 d = sample_design(sp, t, rng, gpg_root=gpg_root)
                 d.pattern.properties["design_source"] = d.source
                 out.append(d.pattern)

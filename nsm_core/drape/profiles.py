@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 
-from ..pattern.model import SewingPattern
 from .quality import V2_THRESHOLDS, QualityThresholds
 from .sim import DrapeConfig
 
@@ -26,9 +25,9 @@ def needs_self_contact_retry(quality) -> bool:
     return bool(reasons) and all(r.startswith("self-intersecting") for r in reasons)
 
 
-def drape_settings(profile: str, pattern: SewingPattern, sim_seconds: float | None = None
+def drape_settings(profile: str, sim_seconds: float | None = None
                    ) -> tuple[DrapeConfig, QualityThresholds]:
-    """The simulation settings and acceptance rules of a named profile for one pattern.
+    """The simulation settings and acceptance rules of a named profile.
 
     v1: 2 s, no self-contact, v1's thresholds. v2: up to V2_MAX_SECONDS until fewer than
     1.5 % of vertices move (GarmentCodeData's rest rule) and `quality.V2_THRESHOLDS`;

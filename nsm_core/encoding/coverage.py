@@ -112,12 +112,17 @@ class DesignSpace:
         enc = self.encoder
         out = Coverage(self.name)
         for g in enc.present_groups(gamma):
-            score = float(np.linalg.norm(np.asarray(gamma)[enc.group_slice(g)]))
-            limit = float(self.score_limits.get(g, np.inf))
-            why = "" if score <= limit else (f"shape score {score:.1f} beyond the training's "
-                                             f"{SCORE_QUANTILE:g} % ({limit:.1f})")
+            score, limit, why = self._score(gamma, g)
             out.groups[g] = GroupCoverage(0.0, 0.0, score, limit, not why, why)
         return out
+
+    def _score(self, gamma: np.ndarray, group: str) -> tuple[float, float, str]:
+        """(shape score, its limit, why it is beyond it or '') of one group of γ."""
+        score = float(np.linalg.norm(np.asarray(gamma)[self.encoder.group_slice(group)]))
+        limit = float(self.score_limits.get(group, np.inf))
+        why = "" if score <= limit else (f"shape score {score:.1f} beyond the training's "
+                                         f"{SCORE_QUANTILE:g} % ({limit:.1f})")
+        return score, limit, why
 
     def coverage_raw(self, raw: dict[str, np.ndarray], gamma: np.ndarray | None = None
                      ) -> Coverage:
@@ -135,15 +140,13 @@ class DesignSpace:
                 continue
             d = np.linalg.norm(rec[g] - x, axis=-1).ravel()
             p95, mx = float(np.percentile(d, 95)), float(d.max())
-            score = float(np.linalg.norm(gamma[enc.group_slice(g)]))
-            limit = float(self.score_limits.get(g, np.inf))
+            score, limit, score_why = self._score(gamma, g)
             why = []
             if p95 > self.outline_limit(g):
                 why.append(f"outline {p95:.2f} cm off the space (limit "
                            f"{self.outline_limit(g):.2f} cm)")
-            if score > limit:
-                why.append(f"shape score {score:.1f} beyond the training's "
-                           f"{SCORE_QUANTILE:g} % ({limit:.1f})")
+            if score_why:
+                why.append(score_why)
             out.groups[g] = GroupCoverage(p95, mx, score, limit, not why, ", ".join(why),
                                           self.outline_limit(g))
         return out

@@ -60,7 +60,7 @@ def cmd_sample(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from .. import templates
-    from ..templates.space import DESIGN_SPACES, resolve_spaces, sample_design
+    from ..templates.space import design_seed, resolve_spaces, sample_design
 
     types = parse_types(args.type, "nsm pattern sample")
     try:
@@ -81,16 +81,13 @@ def cmd_sample(args: argparse.Namespace) -> int:
     written = []
     with tqdm(total=len(types) * len(spaces) * args.n, desc="sampling", unit="garment") as bar:
         for t in types:
-            t_no = templates.TEMPLATE_TYPES.index(t)
             for sp in spaces:
                 for k in range(args.n):
+                    rng = np.random.default_rng(design_seed(args.seed, t, k, sp))
                     if sp == "v1":
-                        rng = np.random.default_rng([args.seed, t_no, k])
                         pattern, source = templates.sample(t, rng), {"space": "v1"}
                         pattern.name = f"{t}_{k:04d}"
                     else:
-                        rng = np.random.default_rng(
-                            [args.seed, t_no, 1 + DESIGN_SPACES.index(sp), k])
                         try:
                             design = sample_design(sp, t, rng, gpg_root=args.gpg_templates)
                         except NSMError as exc:

@@ -334,11 +334,18 @@ def _hem_move(pattern: SewingPattern, rng: np.random.Generator, curve: bool):
                    "drop_cm": round(drop, 4)}
 
 
-def move_count(source: dict) -> int:
-    """How many editor moves a design's source records (0 outside the edits space)."""
-    return len(source.get("moves", []))
+def design_seed(seed: int, garment_type: str, index: int, space: str = "v1") -> list[int]:
+    """The generator seed of design `index` of a type: v1 [seed, type, index]; the v2 spaces
+    add theirs, so each space draws its own stream. The dataset builder, `nsm pattern
+    sample` and the space fit all draw with it."""
+    from . import TEMPLATE_TYPES
+
+    type_no = TEMPLATE_TYPES.index(garment_type)
+    if space == "v1":
+        return [int(seed), type_no, int(index)]
+    return [int(seed), type_no, 1 + DESIGN_SPACES.index(space), int(index)]
 
 
 __all__ = ["DESIGN_SPACES", "EDIT_KINDS", "MAX_MOVE_CM", "Design", "sample_design",
            "resolve_spaces", "random_move", "hem_edges", "edit_rejection",
-           "gpg_template_path", "gpg_template_paths", "move_count"]
+           "gpg_template_path", "gpg_template_paths", "design_seed"]

@@ -139,14 +139,20 @@ def _tee(dataset):
     return dataset.load(recs[0])
 
 
-def test_a_decoder_that_puts_a_panel_inside_the_body_still_gives_a_clear_mesh(
-        committed_dataset):
-    g = _tee(committed_dataset)
+def _baked_tee(dataset):
+    """A dataset tee's ground-truth maps at 64²: (garment, frames, maps (copies), masks, the
+    front panel's slot)."""
+    g = _tee(dataset)
     frames = load_frames()
     baked = bake_garment(g.pattern, g.box, g.positions, 64, frames, normals=False)
     maps = {s: m.position.copy() for s, m in baked.items()}
     masks = {s: m.mask for s, m in baked.items()}
-    front = slots_of(g.pattern)["front"].slot
+    return g, frames, maps, masks, slots_of(g.pattern)["front"].slot
+
+
+def test_a_decoder_that_puts_a_panel_inside_the_body_still_gives_a_clear_mesh(
+        committed_dataset):
+    g, frames, maps, masks, front = _baked_tee(committed_dataset)
     maps[front] -= np.array([0.0, 0.0, 3.0], np.float32)  # 3 cm into the chest
     raw = readout(g.pattern, maps, masks, frames, safety=False)
     safe = readout(g.pattern, maps, masks, frames)
@@ -158,12 +164,7 @@ def test_a_decoder_that_puts_a_panel_inside_the_body_still_gives_a_clear_mesh(
 
 
 def test_a_spike_at_the_hem_is_repaired_to_the_max_edge_rule(committed_dataset):
-    g = _tee(committed_dataset)
-    frames = load_frames()
-    baked = bake_garment(g.pattern, g.box, g.positions, 64, frames, normals=False)
-    maps = {s: m.position.copy() for s, m in baked.items()}
-    masks = {s: m.mask for s, m in baked.items()}
-    front = slots_of(g.pattern)["front"].slot
+    g, frames, maps, masks, front = _baked_tee(committed_dataset)
     # The lowest masked texels of the front (its hem): one of them 15 cm out of place.
     rows, cols = np.nonzero(masks[front])
     low = np.argsort(maps[front][rows, cols, 1])[:3]

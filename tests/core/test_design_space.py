@@ -141,9 +141,9 @@ def test_v2_rules_reject_moving_and_self_crossing_drapes():
     assert needs_self_contact_retry(QualityReport(False, "self-intersecting: 40 pairs"))
     assert not needs_self_contact_retry(QualityReport(False, "self-intersecting: 40; over-"
                                                              "stretched: p99 1.5"))
-    cfg, th = drape_settings("v2", p)
+    cfg, th = drape_settings("v2")
     assert cfg.settle_share == 0.015 and cfg.sim_seconds == 5.0 and th.max_stretch_p99 == 1.3
-    assert drape_settings("v1", p)[0].sim_seconds == 2.0
+    assert drape_settings("v1")[0].sim_seconds == 2.0
 
 
 def _fake_simulate(garment_type, index, seed, edge_length, sim_seconds, space="v1",
