@@ -120,8 +120,7 @@ RULES_V2 = [
                 "than 1 cm/s (GarmentCodeData's rule), within 5 simulated seconds")),
     ("stretch", "p99 of edge length ÷ 2D rest length ≤ 1.3"),
     ("no self-crossing", ("at most 20 triangle pairs (not sharing a vertex) pass through each "
-                         "other; a garment whose first drape (no self-contact) crosses "
-                         "itself is draped again with Style3D cloth self-contact on")),
+                         "other; every drape runs with Style3D cloth self-contact on")),
     ("not slid down", "the top 5 % of the garment sank at most 10 cm"),
     ("seams closed", "p99 excess length of seam edges ≤ 1 cm"),
     ("outside the body", "≤ 2 % of vertices more than 0.5 cm inside the body"),
@@ -246,20 +245,20 @@ def render_v2(root: Path) -> str:
     lines += ["", "## Acceptance rules (drape profile v2)", ""]
     lines += [f"- **{k}**: {v}" for k, v in RULES_V2]
     lines += ["", "Pass rate and first reject reason per type:", "",
-              ("| type | attempted | accepted | pass rate | re-draped with self-contact | "
-              "rejects |"), "|---|---|---|---|---|---|"]
+              "| type | attempted | accepted | pass rate | median drape s | rejects |",
+              "|---|---|---|---|---|---|"]
     by_type: dict[str, list] = {}
     for r in recs:
         by_type.setdefault(r.type, []).append(r)
     for t, rs in sorted(by_type.items()):
         acc = sum(r.accepted for r in rs)
-        retry = sum("first_pass_self_intersections" in r.stats for r in rs)
+        wall = np.median([r.stats.get("wall_s", np.nan) for r in rs])
         why: dict[str, int] = {}
         for r in rs:
             if not r.accepted:
                 k = r.reason.split(":")[0]
                 why[k] = why.get(k, 0) + 1
-        lines.append(f"| {t} | {len(rs)} | {acc} | {acc / len(rs):.0%} | {retry} | "
+        lines.append(f"| {t} | {len(rs)} | {acc} | {acc / len(rs):.0%} | {wall:.0f} | "
                      + (", ".join(f"{k} {v}" for k, v in sorted(why.items())) or "–") + " |")
     acc = [r for r in recs if r.accepted]
     si = np.array([r.stats.get("self_intersections", 0.0) for r in acc])

@@ -8,7 +8,6 @@ garment comes out whatever the worker count or the order shards run in.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import logging
 import time
@@ -109,7 +108,7 @@ def simulate_garment(garment_type: str, index: int, seed: int, edge_length: floa
     """Sample, check and drape one garment; never raises (a failure is a rejected record)."""
     from .. import templates
     from ..drape import drape_pattern
-    from ..drape.profiles import drape_settings, needs_self_contact_retry
+    from ..drape.profiles import drape_settings
     from ..errors import UnsupportedPanelError
     from ..panels import slots_of
     from ..pattern.io import pattern_to_dict
@@ -136,13 +135,6 @@ def simulate_garment(garment_type: str, index: int, seed: int, edge_length: floa
         t0 = time.perf_counter()
         res = drape_pattern(pattern, body=st["body"], config=cfg, edge_length=edge_length,
                             signed_distance=st["sdf"], thresholds=thresholds)
-        first_si = None
-        if (profile != "v1" and res.quality is not None
-                and needs_self_contact_retry(res.quality)):
-            first_si = res.quality.figures.get("self_intersections")
-            cfg = dataclasses.replace(cfg, self_collision=True)
-            res = drape_pattern(pattern, body=st["body"], config=cfg, edge_length=edge_length,
-                                signed_distance=st["sdf"], thresholds=thresholds)
         q = res.quality
         rec.n_vertices = res.box.n_vertices
         rec.faces_sha1 = faces_digest(res.box.faces)
@@ -152,8 +144,6 @@ def simulate_garment(garment_type: str, index: int, seed: int, edge_length: floa
                      "settled": bool(res.settled), "exploded": bool(res.exploded),
                      "moving_share": round(float(res.moving_share), 4),
                      "self_contact": bool(cfg.self_collision)}
-        if first_si is not None:
-            rec.stats["first_pass_self_intersections"] = first_si
         if q is not None:
             rec.stats.update({k: (round(float(v), 4) if isinstance(v, (float, np.floating))
                                   else v) for k, v in q.figures.items()})
@@ -250,7 +240,10 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
     settings: dict[str, Any] = {"seed": plan.seed, "edge_length": plan.edge_length,
                                 "sim_seconds": sim_seconds, "shard_size": plan.shard_size}
     if v2:
+        from ..drape.profiles import profile_record
+
         settings["profile"] = plan.profile
+        settings["drape"] = profile_record(plan.profile)
     info_path = plan.out / "build.json"
     old: dict = {}
     if info_path.exists():

@@ -1,4 +1,4 @@
-"""Named drape settings: dataset v1's, and v2's (at rest, self-contact where folds cross).
+"""Named drape settings: dataset v1's, and v2's (at rest, woven-cloth stretch, self-contact).
 
 A profile is what a dataset build records in its `build.json`; every garment of the build
 is draped with it, so the dataset is one dataset.
@@ -13,16 +13,10 @@ from .sim import DrapeConfig
 
 PROFILES: tuple[str, ...] = ("v1", "v2")
 V2_MAX_SECONDS = 5.0  # simulated seconds a v2 drape may take to come to rest
-
-
-def needs_self_contact_retry(quality) -> bool:
-    """True when a drape without self-contact was rejected only for crossing itself: the
-    folds can cross there, so the garment is draped again with cloth self-contact on
-    (about 3× the cost, paid only where it matters)."""
-    if quality is None or quality.accepted:
-        return False
-    reasons = [r.strip() for r in quality.reason.split(";")]
-    return bool(reasons) and all(r.startswith("self-intersecting") for r in reasons)
+# Woven cloth barely stretches: at v1's 1e2 a heavy skirt stretched its waist ~9 % and slid
+# 5-14 cm down the hips, still creeping at 5 s; at 1e3 the same skirts rest by 2-3 s with
+# stretch p99 ≈ 1.02 (session-4 probes, docs/dataset.md).
+V2_STRETCH_KE = (1.0e3, 1.0e3, 1.0e2)
 
 
 def drape_settings(profile: str, sim_seconds: float | None = None
@@ -30,9 +24,10 @@ def drape_settings(profile: str, sim_seconds: float | None = None
     """The simulation settings and acceptance rules of a named profile.
 
     v1: 2 s, no self-contact, v1's thresholds. v2: up to V2_MAX_SECONDS until fewer than
-    1.5 % of vertices move (GarmentCodeData's rest rule) and `quality.V2_THRESHOLDS`;
-    self-contact is off here and turned on by the builder for a second try where the first
-    drape crossed itself (`needs_self_contact_retry`).
+    1.5 % of vertices move (GarmentCodeData's rest rule), `V2_STRETCH_KE`, cloth self-contact
+    on (without it 60-80 % of first drapes crossed themselves and kept sliding through
+    their own folds, so nearly every garment needed the self-contact drape anyway) and
+    `quality.V2_THRESHOLDS`.
     """
     if profile == "v1":
         cfg = DrapeConfig(sim_seconds=2.0 if sim_seconds is None else sim_seconds)
@@ -40,8 +35,22 @@ def drape_settings(profile: str, sim_seconds: float | None = None
     if profile != "v2":
         raise ValueError(f"unknown drape profile '{profile}'; choose from {', '.join(PROFILES)}")
     cfg = DrapeConfig(sim_seconds=V2_MAX_SECONDS if sim_seconds is None else sim_seconds,
-                      settle_share=0.015, min_seconds=1.0)
+                      settle_share=0.015, min_seconds=1.0, stretch_ke=V2_STRETCH_KE,
+                      self_collision=True)
     return cfg, dataclasses.replace(V2_THRESHOLDS)
 
 
-__all__ = ["PROFILES", "V2_MAX_SECONDS", "drape_settings", "needs_self_contact_retry"]
+def profile_record(profile: str) -> dict:
+    """The settings of a profile that decide its drapes (JSON-able), for `build.json`: a
+    build resumed after a profile's settings changed must not mix the two."""
+    cfg, th = drape_settings(profile)
+    keep = ("sim_seconds", "fps", "substeps", "iterations", "linear_iterations", "density",
+            "stretch_ke", "bend_ke", "particle_radius", "contact_ke", "contact_mu",
+            "self_collision", "settle_speed", "settle_share", "min_seconds")
+    c = dataclasses.asdict(cfg)
+    return {"name": profile, "sim": {k: (list(c[k]) if isinstance(c[k], tuple) else c[k])
+                                     for k in keep},
+            "thresholds": dataclasses.asdict(th)}
+
+
+__all__ = ["PROFILES", "V2_MAX_SECONDS", "V2_STRETCH_KE", "drape_settings", "profile_record"]

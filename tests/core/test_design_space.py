@@ -13,8 +13,8 @@ from nsm_core.data import builder as builder_mod
 from nsm_core.data.builder import BuildPlan, garment_seed, run_build
 from nsm_core.data.shards import GarmentRecord
 from nsm_core.drape.boxmesh import build_box_mesh
-from nsm_core.drape.profiles import drape_settings, needs_self_contact_retry
-from nsm_core.drape.quality import V2_THRESHOLDS, QualityReport, check_drape
+from nsm_core.drape.profiles import drape_settings, profile_record
+from nsm_core.drape.quality import V2_THRESHOLDS, check_drape
 from nsm_core.drape.selfcheck import self_intersections
 from nsm_core.pattern.geometry import rotation_matrix
 from nsm_core.pattern.io import pattern_to_dict
@@ -138,12 +138,14 @@ def test_v2_rules_reject_moving_and_self_crossing_drapes():
     folded[front, 2] = folded[~front, 2].mean() + 0.5 * (folded[front, 1] - y_mid)
     bad = check_drape(box, folded, thresholds=V2_THRESHOLDS, settled=True)
     assert bad.figures["self_intersections"] > 20 and "self-intersecting" in bad.reason
-    assert needs_self_contact_retry(QualityReport(False, "self-intersecting: 40 pairs"))
-    assert not needs_self_contact_retry(QualityReport(False, "self-intersecting: 40; over-"
-                                                             "stretched: p99 1.5"))
     cfg, th = drape_settings("v2")
     assert cfg.settle_share == 0.015 and cfg.sim_seconds == 5.0 and th.max_stretch_p99 == 1.3
-    assert drape_settings("v1")[0].sim_seconds == 2.0
+    assert cfg.self_collision and cfg.stretch_ke[0] > drape_settings("v1")[0].stretch_ke[0]
+    v1 = drape_settings("v1")[0]
+    assert v1.sim_seconds == 2.0 and not v1.self_collision
+    rec = profile_record("v2")
+    assert rec["sim"]["self_collision"] and rec["sim"]["stretch_ke"] == list(cfg.stretch_ke)
+    assert json.loads(json.dumps(rec)) == rec  # build.json compares it after a round trip
 
 
 def _fake_simulate(garment_type, index, seed, edge_length, sim_seconds, space="v1",
