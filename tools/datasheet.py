@@ -198,6 +198,26 @@ def _coverage_section() -> list[str]:
     return [*out, ""]
 
 
+def _profile_lines(build: dict) -> list[str]:
+    """Markdown bullets: the simulation settings the build recorded in its build.json."""
+    sim = build.get("drape", {}).get("sim")
+    if not sim:
+        return ["(this build's build.json predates recorded profile settings)"]
+    ke, bend = sim["stretch_ke"], sim["bend_ke"]
+    return [
+        (f"- Newton Style3D cloth, {sim['fps']:g} frames/s, {sim['iterations']} non-linear × "
+         f"{sim['linear_iterations']} PCG iterations per step, {sim['density']:g} kg/m²"),
+        (f"- stretch stiffness weft / warp / shear {ke[0]:g} / {ke[1]:g} / {ke[2]:g} (woven "
+         "cloth: at v1's 100 heavy skirts stretched ~9 % at the waist and slid down the hips), "
+         f"bending {bend[0]:g} / {bend[1]:g} / {bend[2]:g}"),
+        (f"- cloth self-contact {'on' if sim['self_collision'] else 'off'}; body contact "
+         f"radius {sim['particle_radius']:g} cm, friction {sim['contact_mu']:g}"),
+        (f"- stops at rest (fewer than {sim['settle_share']:.1%} of vertices faster than "
+         f"{sim['settle_speed']:g} cm/s, after at least {sim['min_seconds']:g} s) or at "
+         f"{sim['sim_seconds']:g} simulated seconds"),
+    ]
+
+
 def render_v2(root: Path) -> str:
     """The design-space-v2 section of the datasheet, as Markdown."""
     import numpy as np
@@ -219,8 +239,7 @@ def render_v2(root: Path) -> str:
         (f"- garments: **{g['accepted']} accepted** of {g['attempted']} attempted "
         f"(train {g['train']}, test {g['test']}); {info['shards']} shards, {info['size_mb']} MB"),
         (f"- throughput with `--workers 2`: {rate:.0f} attempted garments per hour "
-        f"({_over(hours)}; the machine ran five engineers' tests and benchmarks beside it, "
-        "load 6-9 on 2 cores)"),
+        f"({_over(hours)}; on 2 cores shared with other engineers' tests and benchmarks)"),
         (f"- drape wall time per garment: median {info['sim_seconds']['median']} s, p95 "
         f"{info['sim_seconds']['p95']} s"), "",
         "## Design spaces", "",
@@ -242,6 +261,7 @@ def render_v2(root: Path) -> str:
         cells = [str(info["spaces"][sp]["types"].get(t, {}).get("accepted", 0))
                  for sp in info["spaces"]]
         lines.append(f"| {t} | " + " | ".join(cells) + f" | {c['accepted']} |")
+    lines += ["", "## Cloth and simulation (drape profile v2)", ""] + _profile_lines(build)
     lines += ["", "## Acceptance rules (drape profile v2)", ""]
     lines += [f"- **{k}**: {v}" for k, v in RULES_V2]
     lines += ["", "Pass rate and first reject reason per type:", "",
