@@ -100,6 +100,12 @@ def _runs_for(entry: dict, panel_edges: list, n_slot_edges: int) -> tuple | None
     starts = entry.get("starts")
     if starts is None or len(starts) != n_slot_edges:
         return None
+    return slot_runs(starts, panel_edges)
+
+
+def slot_runs(starts: list[int] | tuple[int, ...], panel_edges: list) -> tuple | None:
+    """Panel edge indices of each slot edge of a loop whose slot edges start at vertex ids
+    `starts` (in loop order), or None when the loop does not run through them in order."""
     first = {e.start: i for i, e in enumerate(panel_edges)}
     if len(first) != len(panel_edges) or not all(v in first for v in starts):
         return None

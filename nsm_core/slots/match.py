@@ -95,6 +95,16 @@ class SlotMatch:
         return dataclasses.replace(ro, panel_id=pid, uv=uv, panel_names=names)
 
 
+def _then(halves: tuple, r: np.ndarray, t: np.ndarray) -> tuple:
+    """Split-back maps (one (A, b) per original panel, then for two halves the seam point
+    and normal) of a slot panel whose 2D frame then moves by x ↦ r·x + t."""
+    if len(halves) == 4:
+        (a0, b0), (a1, b1), p0, nrm = halves
+        return (r @ a0, r @ b0 + t), (r @ a1, r @ b1 + t), r @ p0 + t, r @ nrm
+    (a0, b0), = halves
+    return ((r @ a0, r @ b0 + t),)
+
+
 def _unmap(p: np.ndarray, m: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     """Slot-panel 2D (N, 2) cm → the original panel's 2D, inverting x ↦ A·x + b."""
     a, b = m
@@ -108,12 +118,8 @@ def _reference(reg_type: str, panel_name: str) -> tuple[Panel, tuple[int, ...]]:
     """Our template panel that fills (reg_type, panel_name), and its slot-edge start ids."""
     from .. import templates
 
-    reg = load_registry()
-    src = reg_type if reg_type in templates.TEMPLATE_TYPES else next(
-        t for t in templates.TEMPLATE_TYPES
-        if reg.types[t].get(panel_name, {}).get("slot") == reg.types[reg_type][panel_name]["slot"])
-    pattern = templates.default_pattern(src)
-    return pattern.panels[panel_name], tuple(reg.types[reg_type][panel_name]["starts"])
+    pattern = templates.default_pattern(_source_type(reg_type, panel_name))
+    return pattern.panels[panel_name], tuple(load_registry().types[reg_type][panel_name]["starts"])
 
 
 def _frame_2d(ref: Panel, pts3: np.ndarray) -> np.ndarray:
@@ -308,6 +314,118 @@ def _renumber(p: Panel, corners: list[int], ids: tuple[int, ...]) -> Panel | Non
     return Panel(p.name, verts, edges, p.translation.copy(), p.rotation.copy(), p.label)
 
 
+def _source_type(reg_type: str, panel_name: str) -> str:
+    """The template type whose panel `panel_name` fills the slot it fills in `reg_type`."""
+    from .. import templates
+
+    reg = load_registry()
+    if reg_type in templates.TEMPLATE_TYPES:
+        return reg_type
+    return next(t for t in templates.TEMPLATE_TYPES
+                if reg.types[t].get(panel_name, {}).get("slot")
+                == reg.types[reg_type][panel_name]["slot"])
+
+
+# Designs drawn per template to find where its slot outlines are anchored (fixed seed).
+_ANCHOR_DESIGNS = 16
+_ANCHOR_SEED = 20240613
+
+
+@lru_cache(maxsize=64)
+def _anchors(reg_type: str, panel_name: str) -> tuple[tuple[tuple[int, ...], float], ...]:
+    """Per axis (x, y) of the canonical layout: the slot corners (indices into the slot
+    edges) whose mean coordinate our template keeps fixed over its designs, and that
+    value (cm). E.g. a shirt front's centre-neck x, its neck points' y; a skirt's waist
+    corners' y; a sleeve's armhole corner x and its cuff's centre y.
+
+    The training outlines sit in these frames (the builders draw every design from such
+    a point), so a foreign panel placed the same way lands where the encoder and the slot's
+    UV frame expect it. Found from designs, not written per slot: one corner or the
+    midpoint of two, whichever moves least."""
+    from .. import templates
+    from ..encoding.sampling import slot_samples
+    from ..panels import slots_of
+
+    src = _source_type(reg_type, panel_name)
+    rng = np.random.default_rng(_ANCHOR_SEED)
+    corners = []
+    for _ in range(_ANCHOR_DESIGNS):
+        p = templates.sample(src, rng)
+        a = slots_of(p)[panel_name]
+        corners.append(slot_samples(p.panels[panel_name], a, 2)[:, 0])
+    c = np.stack(corners)  # (designs, l, 2) cm, canonical
+    k = c.shape[1]
+    sets = [(i,) for i in range(k)] + [(i, j) for i in range(k) for j in range(i + 1, k)]
+    out = []
+    for axis in (0, 1):
+        spread = [float(c[:, list(s), axis].mean(1).std()) for s in sets]
+        # Ties (several points fixed) go to the first: single corners before midpoints.
+        best = next(s for s, v in zip(sets, spread, strict=True) if v <= min(spread) + 1e-6)
+        out.append((best, float(c[:, list(best), axis].mean())))
+    # The direction between two corners that turns least over the designs (a sleeve's
+    # cuff, a skirt's waist ends, a shirt's neck points), among pairs far enough apart.
+    pairs = [s for s in sets if len(s) == 2
+             and np.linalg.norm(c[:, s[1]] - c[:, s[0]], axis=1).min() > 5.0]
+    turn = []
+    for i, j in pairs:
+        d = c[:, j] - c[:, i]
+        ang = np.arctan2(d[:, 1], d[:, 0])
+        turn.append(float(np.abs(np.angle(np.exp(1j * (ang - ang[0])))).max()))
+    i, j = next(p for p, v in zip(pairs, turn, strict=True) if v <= min(turn) + 1e-6)
+    d = (c[:, j] - c[:, i]).mean(0)
+    out.append(((i, j), float(np.arctan2(d[1], d[0]))))
+    return tuple(out)
+
+
+def _frame_to_reference(panel: Panel, ids: tuple[int, ...],
+                        anchors: tuple[tuple[tuple[int, ...], float], ...]
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """The rigid in-plane move x ↦ R·x + t (R (2, 2) a rotation, t (2,) cm) of a slot
+    panel's own 2D frame (slot corners at vertex ids `ids`) into the frame our templates
+    draw that slot in: turned so its anchor direction, and shifted so its anchor points,
+    lie where ours do (see `_anchors`).
+
+    A panel's 2D frame is a free choice of its file (GarmentCode puts the origin at a
+    bottom corner, y up from the hem or the waist, and cuts two of the four sleeve panels
+    with the cuff on the other side), made up for by its 3D placement. The encoder sees
+    panel-local samples, and the masks are drawn in each slot's UV frame, so the frame
+    must be the one the training data use."""
+    from ..uv.frames import is_mirrored
+
+    # Worked out in the canonical layout the encoder sees (a clockwise loop mirrored in x:
+    # GarmentCode draws back panels clockwise with no 3D turn, we turn them 180° about y).
+    fx = np.diag([-1.0, 1.0]) if is_mirrored(panel) else np.eye(2)
+    corners = panel.vertices[list(ids)] @ fx
+    (i, j), direction = anchors[2]
+    d = corners[j] - corners[i]
+    a = direction - np.arctan2(d[1], d[0])
+    r = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    corners = corners @ r.T
+    t = np.array([value - corners[list(which), axis].mean()
+                  for axis, (which, value) in enumerate(anchors[:2])])
+    # Back in the panel's own layout: x ↦ fx·(r·fx·x + t), still a rotation.
+    return fx @ r @ fx, fx @ t
+
+
+def _move_frame(p: Panel, r: np.ndarray, t: np.ndarray) -> Panel:
+    """The same cloth in 3D with its 2D frame moved by x ↦ r·x + t (r a rotation).
+
+    Edge curvature is stored relative to each edge (control points along/across it, arc
+    radius and sides), so only the vertices move; the 3D rotation and translation take
+    the inverse move, so every 3D point stays where it was."""
+    from ..pattern.geometry import euler_from_matrix
+
+    q = p.copy()
+    q.vertices = p.vertices @ r.T + t
+    r3 = rotation_matrix(p.rotation).copy()
+    block = np.eye(3)
+    block[:2, :2] = r.T
+    r3 = r3 @ block
+    q.rotation = euler_from_matrix(r3)
+    q.translation = p.translation - r3[:, :2] @ t
+    return q
+
+
 # ---- the matcher --------------------------------------------------------------------------
 
 def _by_side(roles: list[PanelRole], n: int) -> list[PanelRole]:
@@ -494,6 +612,12 @@ def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatc
             refuse(roles[origin[0]].role, origin, f"{', '.join(origin)} do not have the shape "
                    f"of slot {slot} (corner misfit {misfit:.2f})")
             continue
+        # The slot panel's 2D frame is the reference's (see _frame_to_reference); the
+        # split-back maps learn the move.
+        rot, shift = _frame_to_reference(renum, ids, _anchors(rtype, name))
+        renum = _move_frame(renum, rot, shift)
+        out._halves[name] = _then(out._halves.get(name, ((np.eye(2), np.zeros(2)),)),
+                                  rot, shift)
         panels[name] = renum
         for old, new in em.items():
             emap[old] = EdgeRef(name, new)

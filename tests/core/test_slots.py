@@ -3,6 +3,9 @@ without a slot named, predictions split back; the shared GarmentCode files."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 import trimesh
@@ -98,6 +101,96 @@ def test_split_back_returns_each_vertex_to_its_half():
     np.testing.assert_allclose(np.abs(back.uv[:, 0]), np.abs(xs), atol=1e-9)
 
 
+def _moved_frame(p: Panel, degrees: float, shift: tuple[float, float], mirror: bool = False
+                 ) -> Panel:
+    """The same cloth in 3D with its own 2D frame turned, shifted (and mirrored in x), as
+    another tool may draw it (GarmentCode: origin at a bottom corner, back panels
+    clockwise, two sleeve panels cut cuff-first)."""
+    from nsm_core.pattern.geometry import euler_from_matrix, rotation_matrix
+
+    a = np.radians(degrees)
+    m = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    if mirror:
+        m = m @ np.diag([-1.0, 1.0])
+    q = p.copy()
+    q.vertices = p.vertices @ m.T + np.asarray(shift)
+    if mirror:
+        for e in q.edges:
+            if e.kind in ("quadratic", "cubic"):
+                e.control = tuple((c[0], -c[1]) for c in e.control)
+    r3 = rotation_matrix(p.rotation)
+    inv = np.eye(3)
+    inv[:2, :2] = np.linalg.inv(m)
+    if mirror:
+        inv[2, 2] = -1.0  # the flipped loop's normal points the other way
+    r3 = r3 @ inv
+    q.rotation = euler_from_matrix(r3)
+    q.translation = p.translation - r3[:, :2] @ np.asarray(shift)
+    return q
+
+
+def _garmentcode_frames(p: SewingPattern) -> SewingPattern:
+    moves = {"left_ftorso": (0.0, (28.0, 40.0), False), "right_ftorso": (180.0, (-5.0, 3.0), False),
+             "btorso": (90.0, (12.0, -60.0), True)}
+    panels = {n: _moved_frame(q, *moves[n]) for n, q in p.panels.items()}
+    return SewingPattern(p.name, panels, list(p.stitches))
+
+
+def test_a_panels_own_2d_frame_does_not_change_its_encoding():
+    """The encoder sees panel-local samples: a pattern drawn in other 2D frames (turned,
+    shifted, mirrored, with the 3D placement making up for it) encodes as ours does."""
+    from nsm_core.encoding import PCAEncoder
+    from nsm_core.pattern.geometry import place_points
+
+    p = split_front_tee()
+    q = _garmentcode_frames(p)
+    for n in p.panels:  # the same cloth in 3D
+        np.testing.assert_allclose(place_points(q.panels[n], q.panels[n].vertices),
+                                   place_points(p.panels[n], p.panels[n].vertices), atol=1e-9)
+    validate(q)
+    enc = PCAEncoder().fit([templates.sample("tee_sleeveless", np.random.default_rng(i))
+                            for i in range(30)])
+    want = enc.raw(templates.default_pattern("tee_sleeveless"))
+    for pat in (p, q):
+        m = match_slots(pat)
+        assert m.encodable and m.registry_type == "tee_sleeveless", m.parts
+        got = enc.raw(m.slot_pattern)
+        for g in want:
+            np.testing.assert_allclose(got[g], want[g], atol=1e-6, err_msg=g)
+
+
+def test_split_back_lands_on_the_same_cloth_in_any_frame():
+    """A read-out point of the slot pattern goes back to the original panel it lies on, at
+    the 2D point of that panel that sits at the same place in 3D."""
+    from nsm_core.pattern.geometry import place_points
+
+    q = _garmentcode_frames(split_front_tee())
+    m = match_slots(q)
+    sp = m.slot_pattern
+    names = list(sp.panels)
+    rng = np.random.default_rng(3)
+    uv, pid = [], []
+    for k, n in enumerate(names):  # points inside each slot panel's corner box
+        v = sp.panels[n].vertices
+        lo, hi = v.min(0), v.max(0)
+        pts = lo + (hi - lo) * rng.uniform(0.2, 0.8, (6, 2))
+        uv.append(pts)
+        pid += [k] * len(pts)
+    uv = np.concatenate(uv)
+    pid = np.array(pid)
+    ro = ReadoutMesh(trimesh.Trimesh(np.zeros((len(uv), 3)), [[0, 1, 2]], process=False),
+                     panel_id=pid, slot_id=np.zeros(len(uv), int), uv=uv,
+                     seam_pairs=np.zeros((0, 2), int), panel_names=names)
+    back = m.split_back(ro)
+    for i in range(len(uv)):
+        slot_panel = sp.panels[names[pid[i]]]
+        orig = q.panels[back.panel_names[back.panel_id[i]]]
+        np.testing.assert_allclose(place_points(orig, back.uv[i]),
+                                   place_points(slot_panel, uv[i]), atol=1e-6)
+    sides = {back.panel_names[back.panel_id[i]] for i in range(len(uv)) if names[pid[i]] == "front"}
+    assert sides == {"left_ftorso", "right_ftorso"}
+
+
 def test_numbered_skirt_panels_find_their_slots():
     sk = templates.default_pattern("skirt_4_panels")
     ren = {"front": "skirt_2", "right": "skirt_0", "back": "skirt_3", "left": "skirt_1"}
@@ -190,3 +283,73 @@ def test_garmentcode_part_names_are_hints():
     assert name_hint("ins_skirt_front_0") == "insert" and name_hint("wb_back") == "waistband"
     assert name_hint("right_sleeve_b") == "sleeve" and name_hint("pant_f_l") == "pants"
     assert name_hint("skirt_back_1") == "skirt" and name_hint("Hood_right") == "hood"
+
+
+# ---- the encoder input of our own and the Korosteleva patterns is what the model knows ----
+
+FINGERPRINTS = Path(__file__).parent / "data" / "encoder_inputs.json"
+
+
+def _fingerprint_cases() -> dict[str, SewingPattern]:
+    """Every template default, and the Korosteleva reference files when present."""
+    from ..plugins.reference import KOROSTELEVA
+
+    cases = {f"template:{t}": templates.default_pattern(t) for t in templates.TEMPLATE_TYPES}
+    if KOROSTELEVA.is_dir():
+        for f in sorted(KOROSTELEVA.glob("*/*/*.json")) + sorted(KOROSTELEVA.glob("*/*.json")):
+            if f.parent.name in ("panel_classes", "spec") or f.name.endswith("_sim_props.json"):
+                continue
+            cases[f"korosteleva:{f.relative_to(KOROSTELEVA)}"] = load_pattern(f, validate=False)
+    return cases
+
+
+def _fingerprint(pattern: SewingPattern) -> dict:
+    """What the shipped encoder sees of a pattern taken through slot matching: γ, and per
+    group the sum and sum of squares of its raw slot-edge samples (cm)."""
+    from nsm_core.encoding import PCAEncoder
+    from nsm_core.pipeline import MODEL_DIR
+
+    m = match_slots(pattern)
+    assert m.encodable, m.parts
+    enc = PCAEncoder.load(MODEL_DIR / "encoder.npz")
+    raw = enc.raw(m.slot_pattern)
+    return {"direct": m.direct, "gamma": [float(f"{x:.7g}") for x in enc.encode_raw(raw)],
+            "raw": {g: [float(f"{x.sum():.10g}"), float(f"{(x * x).sum():.10g}")]
+                    for g, x in raw.items()}}
+
+
+def write_fingerprints() -> None:
+    """Record the current fingerprints (run when the encoder input is meant to change,
+    i.e. with a retrained model: `python -m tests.core.test_slots`)."""
+    data = {k: _fingerprint(p) for k, p in _fingerprint_cases().items()}
+    FINGERPRINTS.parent.mkdir(exist_ok=True)
+    lines = (f"{json.dumps(k)}: {json.dumps(v)}" for k, v in data.items())
+    FINGERPRINTS.write_text("{\n" + ",\n".join(lines) + "\n}\n")
+
+
+def test_own_and_korosteleva_encoder_input_is_unchanged():
+    """Slot matching by structure must not change what the shipped model was trained on:
+    our templates and the Korosteleva files map directly, with the recorded γ and samples."""
+    from nsm_core.pipeline import MODEL_DIR
+
+    if not (MODEL_DIR / "encoder.npz").exists():
+        pytest.skip("no shipped encoder in assets/model")
+    want = json.loads(FINGERPRINTS.read_text())
+    cases = _fingerprint_cases()
+    assert {k for k in want if k.startswith("template:")} == {k for k in cases
+                                                              if k.startswith("template:")}
+    if not any(k.startswith("korosteleva:") for k in cases):
+        require_reference("korosteleva")
+    assert set(cases) == set(want)
+    for key, pattern in cases.items():
+        got, ref = _fingerprint(pattern), want[key]
+        assert got["direct"] and ref["direct"], key
+        np.testing.assert_allclose(got["gamma"], ref["gamma"], rtol=1e-5, atol=1e-5,
+                                   err_msg=key)
+        assert set(got["raw"]) == set(ref["raw"]), key
+        for g in ref["raw"]:
+            np.testing.assert_allclose(got["raw"][g], ref["raw"][g], rtol=1e-8, err_msg=key)
+
+
+if __name__ == "__main__":
+    write_fingerprints()
