@@ -45,7 +45,8 @@ class SlotMatch:
     `registry_type`: its type; `slots`: original panel → slot name; `reasons`: original
     panel → why it has no slot; `parts`: one line per uncovered part ("cuffs: no slot");
     `merged`: slot-pattern panel → the original panels it was made of (in order);
-    `direct`: the pattern was already in a registry layout (nothing renamed)."""
+    `direct`: the pattern was already in a registry layout (nothing renamed); `notes`:
+    what the slot pattern leaves out of an encodable garment ("darts: 4 bridged …")."""
 
     pattern: SewingPattern
     slot_pattern: SewingPattern | None
@@ -55,6 +56,7 @@ class SlotMatch:
     parts: list[str] = field(default_factory=list)
     merged: dict[str, list[str]] = field(default_factory=dict)
     direct: bool = False
+    notes: list[str] = field(default_factory=list)
     _halves: dict[str, tuple] = field(default_factory=dict, repr=False)
 
     @property
@@ -472,6 +474,58 @@ def _topology(pattern: SewingPattern, rtype: str) -> tuple:
             tuple((s.a, s.b) for s in pattern.stitches))
 
 
+def bridge_darts(pattern: SewingPattern) -> tuple[SewingPattern, int]:
+    """The pattern with every dart bridged, and how many there were.
+
+    A dart is two consecutive edges of one panel sewn to each other (GarmentCode's waist
+    and bust darts: mouth → tip → mouth). Our templates have none, so no slot outline
+    the encoder knows has the notch: the two legs become one straight edge across the
+    mouth and the tip vertex goes; every other edge and vertex keeps its place."""
+    firsts: dict[str, set[int]] = {}
+    dart_stitches = set()
+    for k, st in enumerate(pattern.stitches):
+        if st.a.panel != st.b.panel or st.a.panel not in pattern.panels:
+            continue
+        p = pattern.panels[st.a.panel]
+        n = len(p.edges)
+        i, j = st.a.edge, st.b.edge
+        first = i if (i + 1) % n == j else j if (j + 1) % n == i else None
+        if first is None or n < 5 or p.edges[first].end != p.edges[(first + 1) % n].start:
+            continue
+        if (first + 1) % n in firsts.get(st.a.panel, set()) or (first - 1) % n in firsts.get(
+                st.a.panel, set()):
+            continue  # legs shared with another dart: not a plain V
+        firsts.setdefault(st.a.panel, set()).add(first)
+        dart_stitches.add(k)
+    if not dart_stitches:
+        return pattern, 0
+    panels: dict[str, Panel] = {}
+    emap: dict[EdgeRef, EdgeRef] = {}
+    for name, p in pattern.panels.items():
+        fs = firsts.get(name, set())
+        n = len(p.edges)
+        legs = {(f + 1) % n for f in fs}
+        tips = {p.edges[f].end for f in fs}
+        keep = [v for v in range(len(p.vertices)) if v not in tips]
+        vid = {old: new for new, old in enumerate(keep)}
+        edges: list[Edge] = []
+        for i, e in enumerate(p.edges):
+            if i in legs:
+                continue
+            if i in fs:
+                edges.append(Edge(vid[e.start], vid[p.edges[(i + 1) % n].end], label=e.label))
+                continue
+            emap[EdgeRef(name, i)] = EdgeRef(name, len(edges))
+            edges.append(Edge(vid[e.start], vid[e.end], e.kind, e.control, e.label))
+        panels[name] = Panel(name, p.vertices[keep], edges, p.translation.copy(),
+                             p.rotation.copy(), p.label)
+    stitches = [Stitch(emap[st.a], emap[st.b], st.right_wrong)
+                for k, st in enumerate(pattern.stitches)
+                if k not in dart_stitches and st.a in emap and st.b in emap]
+    out = dataclasses.replace(pattern, panels=panels, stitches=stitches)
+    return out, len(dart_stitches)
+
+
 def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatch:
     """Map every panel to a slot by structure (see the module doc); never raises."""
     reg = reg or load_registry()
@@ -479,11 +533,16 @@ def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatc
     if t is not None:
         return SlotMatch(pattern, pattern, t,
                          {p: d["slot"] for p, d in reg.types[t].items()}, direct=True)
+    original = pattern
+    pattern, n_darts = bridge_darts(pattern)
     roles = panel_roles(pattern, registry_roles=False)
     by_role: dict[str, list[PanelRole]] = {}
     for r in roles.values():
         by_role.setdefault(r.role, []).append(r)
-    out = SlotMatch(pattern, None, None)
+    out = SlotMatch(original, None, None)
+    if n_darts:
+        out.notes.append(f"darts: {n_darts} bridged for the model (the slots have none; "
+                         "the garment is shown without their shaping)")
 
     def refuse(part: str, panels: list[str], why: str) -> None:
         out.parts.append(f"{_PLURAL.get(part, part)}: {why}")

@@ -191,6 +191,49 @@ def test_split_back_lands_on_the_same_cloth_in_any_frame():
     assert sides == {"left_ftorso", "right_ftorso"}
 
 
+def _with_dart(p: SewingPattern, panel: str, depth: float = 8.0) -> SewingPattern:
+    """`p` with a waist-style dart cut into `panel`'s lowest straight edge: mouth → tip →
+    mouth, the two legs sewn to each other as GarmentCode writes them."""
+    q = p.panels[panel]
+    k = min((i for i, e in enumerate(q.edges) if e.kind == "straight"),
+            key=lambda i: q.vertices[[q.edges[i].start, q.edges[i].end], 1].mean())
+    e = q.edges[k]
+    a, b = q.vertices[e.start], q.vertices[e.end]
+    inward = q.vertices.mean(0) - (a + b) / 2
+    tip = (a + b) / 2 + depth * inward / np.linalg.norm(inward)
+    n = len(q.vertices)
+    verts = np.vstack([q.vertices, a + 0.45 * (b - a), tip, a + 0.55 * (b - a)])
+    edges = [x.copy() for x in q.edges[:k]] + [Edge(e.start, n), Edge(n, n + 1),
+                                                Edge(n + 1, n + 2), Edge(n + 2, e.end)]
+    edges += [x.copy() for x in q.edges[k + 1:]]
+    shift = {i: i + (3 if i > k else 0) for i in range(len(q.edges))}
+    panels = dict(p.panels)
+    panels[panel] = Panel(panel, verts, edges, q.translation, q.rotation, q.label)
+    st = [Stitch(EdgeRef(x.a.panel, shift[x.a.edge] if x.a.panel == panel else x.a.edge),
+                 EdgeRef(x.b.panel, shift[x.b.edge] if x.b.panel == panel else x.b.edge))
+          for x in p.stitches]
+    st.append(Stitch(EdgeRef(panel, k + 1), EdgeRef(panel, k + 2)))
+    return SewingPattern(p.name, panels, st)
+
+
+def test_darts_are_bridged_and_said():
+    """A dart (two consecutive edges of a panel sewn to each other) is no slot edge: the
+    encoder sees the outline across its mouth, and the match says so."""
+    from nsm_core.encoding import PCAEncoder
+
+    plain = split_front_tee()
+    darted = _with_dart(plain, "btorso")
+    validate(darted)
+    m0, m1 = match_slots(plain), match_slots(darted)
+    assert m1.encodable and m1.registry_type == "tee_sleeveless", m1.parts
+    assert m0.notes == [] and len(m1.notes) == 1 and m1.notes[0].startswith("darts: 1 bridged")
+    assert len(m1.slot_pattern.stitches) == len(m0.slot_pattern.stitches)
+    enc = PCAEncoder().fit([templates.sample("tee_sleeveless", np.random.default_rng(i))
+                            for i in range(30)])
+    got, want = enc.raw(m1.slot_pattern), enc.raw(m0.slot_pattern)
+    np.testing.assert_allclose(got["shirt"], want["shirt"], atol=1e-6)
+
+
 def test_numbered_skirt_panels_find_their_slots():
     sk = templates.default_pattern("skirt_4_panels")
     ren = {"front": "skirt_2", "right": "skirt_0", "back": "skirt_3", "left": "skirt_1"}
