@@ -231,7 +231,8 @@ def coverage_report(pattern: SewingPattern, spaces: tuple[str, ...] = ("v2", "v1
     """`nsm pattern coverage` figures of one pattern for each stored space; `inside` is the
     first space's verdict (v2, the one the model is trained on). A garment in another layout
     (GarmentCode's torso halves, numbered skirt panels) is measured as the slot pattern the
-    model encodes; UnsupportedPanelError when no slot layout fits it."""
+    model encodes, with `notes` on what that leaves out (darts); UnsupportedPanelError when
+    no slot layout fits it."""
     from ..slots import match_slots
 
     view = match_slots(pattern)
@@ -241,6 +242,8 @@ def coverage_report(pattern: SewingPattern, spaces: tuple[str, ...] = ("v2", "v1
     pattern = view.slot_pattern
     out: dict = {"layout": "direct" if view.direct else "merged into slot panels",
                  "spaces": {}}
+    if view.notes:  # what the slot pattern leaves out (bridged darts)
+        out["notes"] = list(view.notes)
     for name in spaces:
         try:
             sp = load_space(name, model_dir)

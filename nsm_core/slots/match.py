@@ -6,12 +6,15 @@ darts that split an edge in many. `match_slots` finds each panel's part and side
 `roles.panel_roles`, merges halves sewn along their centre seam into one panel, picks the
 registry type with exactly those groups, and fits each panel's corners onto its slot's
 corners (the slot-edge starts of our template panel for that slot, both seen in the
-template panel's plane around the body); the rest of a panel's edges fall into runs. The
-answer is a *slot pattern*: the registry type's panel names, corner vertex ids as the
-registry lists them, stitches carried over, so the encoder, masks and readout take it as
-they take our templates. `SlotMatch.split_back` gives a read-out mesh of the slot pattern
-back the original panels. Parts no slot covers (cuffs, collars, inserts, a one-panel
-sleeve, a 6-panel skirt) are named with the reason, and the pattern goes to physics.
+template panel's plane around the body); the rest of a panel's edges fall into runs. Darts
+(two consecutive edges sewn to each other) are bridged first, and each slot panel's 2D
+frame is then moved into the frame our template draws that slot in (`_anchors`), since
+the encoder samples panel-local outlines. The answer is a *slot pattern*: the registry
+type's panel names, corner vertex ids as the registry lists them, stitches carried over,
+so the encoder, masks and readout take it as they take our templates.
+`SlotMatch.split_back` gives a read-out mesh of the slot pattern back the original panels.
+Parts no slot covers (cuffs, collars, inserts, a one-panel sleeve, a 6-panel skirt) are
+named with the reason, and the pattern goes to physics.
 """
 
 from __future__ import annotations
@@ -116,12 +119,11 @@ def _unmap(p: np.ndarray, m: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
 # ---- reference slot corners ----------------------------------------------------------------
 
 @lru_cache(maxsize=64)
-def _reference(reg_type: str, panel_name: str) -> tuple[Panel, tuple[int, ...]]:
-    """Our template panel that fills (reg_type, panel_name), and its slot-edge start ids."""
+def _reference(slot: str, panel_name: str) -> Panel:
+    """Our template panel named `panel_name` that fills `slot`."""
     from .. import templates
 
-    pattern = templates.default_pattern(_source_type(reg_type, panel_name))
-    return pattern.panels[panel_name], tuple(load_registry().types[reg_type][panel_name]["starts"])
+    return templates.default_pattern(_source_type(slot, panel_name)).panels[panel_name]
 
 
 def _frame_2d(ref: Panel, pts3: np.ndarray) -> np.ndarray:
@@ -316,16 +318,14 @@ def _renumber(p: Panel, corners: list[int], ids: tuple[int, ...]) -> Panel | Non
     return Panel(p.name, verts, edges, p.translation.copy(), p.rotation.copy(), p.label)
 
 
-def _source_type(reg_type: str, panel_name: str) -> str:
-    """The template type whose panel `panel_name` fills the slot it fills in `reg_type`."""
+def _source_type(slot: str, panel_name: str) -> str:
+    """The template type whose panel `panel_name` fills `slot` (a registry type without a
+    template of its own, e.g. a composed one, takes its panels' slots from these)."""
     from .. import templates
 
     reg = load_registry()
-    if reg_type in templates.TEMPLATE_TYPES:
-        return reg_type
     return next(t for t in templates.TEMPLATE_TYPES
-                if reg.types[t].get(panel_name, {}).get("slot")
-                == reg.types[reg_type][panel_name]["slot"])
+                if reg.types[t].get(panel_name, {}).get("slot") == slot)
 
 
 # Designs drawn per template to find where its slot outlines are anchored (fixed seed).
@@ -334,7 +334,7 @@ _ANCHOR_SEED = 20240613
 
 
 @lru_cache(maxsize=64)
-def _anchors(reg_type: str, panel_name: str) -> tuple[tuple[tuple[int, ...], float], ...]:
+def _anchors(slot: str, panel_name: str) -> tuple[tuple[tuple[int, ...], float], ...]:
     """Per axis (x, y) of the canonical layout: the slot corners (indices into the slot
     edges) whose mean coordinate our template keeps fixed over its designs, and that
     value (cm). E.g. a shirt front's centre-neck x, its neck points' y; a skirt's waist
@@ -348,7 +348,7 @@ def _anchors(reg_type: str, panel_name: str) -> tuple[tuple[tuple[int, ...], flo
     from ..encoding.sampling import slot_samples
     from ..panels import slots_of
 
-    src = _source_type(reg_type, panel_name)
+    src = _source_type(slot, panel_name)
     rng = np.random.default_rng(_ANCHOR_SEED)
     corners = []
     for _ in range(_ANCHOR_DESIGNS):
@@ -641,7 +641,8 @@ def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatc
                           src.translation.copy(), src.rotation.copy(), src.label)
             em = {EdgeRef(origin[0], i): i for i in range(len(src.edges))}
             out.merged[name] = list(origin)
-        ref, ids = _reference(rtype, name)
+        ref = _reference(slot, name)
+        ids = tuple(reg.types[rtype][name]["starts"])
         ref_pts = _frame_2d(ref, place_points(ref, ref.vertices[list(ids)]))
         ref_box = _frame_2d(ref, place_points(ref, panel_outline(ref, 8)))
         ref_sense = np.sign(signed_area(ref_box))
@@ -673,7 +674,7 @@ def match_slots(pattern: SewingPattern, reg: Registry | None = None) -> SlotMatc
             continue
         # The slot panel's 2D frame is the reference's (see _frame_to_reference); the
         # split-back maps learn the move.
-        rot, shift = _frame_to_reference(renum, ids, _anchors(rtype, name))
+        rot, shift = _frame_to_reference(renum, ids, _anchors(slot, name))
         renum = _move_frame(renum, rot, shift)
         out._halves[name] = _then(out._halves.get(name, ((np.eye(2), np.zeros(2)),)),
                                   rot, shift)

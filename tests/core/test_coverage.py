@@ -12,6 +12,7 @@ import pytest
 from nsm_core import templates as T
 from nsm_core.encoding.coverage import (
     OUTLINE_LIMIT_CM,
+    coverage_report,
     fit_space,
     load_space,
     save_limits,
@@ -131,3 +132,18 @@ def test_export_says_on_stderr_when_the_design_is_out_of_range(tmp_path):
     info = json.loads(out.stdout)
     assert info["in_range"] is False and "shirt" in info["range_reason"]
     assert "outside what the model was trained on" in out.stderr
+
+
+@pytest.mark.parametrize("name", ["shirt_mean", "dress_pencil", "js_mean_all"])
+def test_garmentcode_base_types_land_near_the_space(name):
+    """GarmentCode's own 2D frames and darts are canonicalised away (slots.match): what is
+    left is shape, a few cm at most (26–53 cm before), and the sleeves fit within 1 cm."""
+    from ..plugins.reference import require_reference
+
+    rep = coverage_report(load_pattern(require_reference("garmentcode", f"{name}.json")))
+    assert rep["layout"] == "merged into slot panels"
+    groups = rep["spaces"]["v2"]["groups"]
+    assert max(g["outline_p95_cm"] for g in groups.values()) < 3.0, groups
+    if "sleeves" in groups:
+        assert groups["sleeves"]["outline_p95_cm"] < 1.0, groups["sleeves"]
+    assert ("notes" in rep) == (name != "shirt_mean")  # its torso has no darts
