@@ -1,31 +1,62 @@
-"""`python -m nsm_core.uv.fit`: fit the slot frames to the template library and store them.
+"""`python -m nsm_core.uv.fit`: fit the slot frames to a design space and store them.
 
 The frames must hold every panel the model will ever see of a slot, so they are fitted
 to a large seeded sample of every template type (the dataset is a subset of the same
-distribution), plus the default designs, with a margin.
+distribution), plus the default designs, with a margin. `--space v1` (default) samples
+dataset v1's families and rewrites the shipped `assets/uv_frames.json`; `--space all` (or
+own, edits, gpg) samples design space v2 (`templates.space`), for a model trained on
+dataset v2 — write those with `--out RUN/uv_frames.json` so `nsm train --frames` uses them.
+`--check FRAMES` reports, instead, how much of the sampled panels falls outside given frames.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 
 import numpy as np
 
 from ..panels import slots_of
 from ..pattern.geometry import panel_outline
-from .frames import FRAMES_PATH, MARGIN, fit_frames, panel_points_in_frame, save_frames
+from .frames import FRAMES_PATH, MARGIN, SlotFrame, fit_frames, panel_points_in_frame, save_frames
 
 
-def collect_outlines(per_type: int, seed: int) -> dict[str, list[np.ndarray]]:
-    """Canonical outlines (K, 2) cm per slot of `per_type` samples of every template type."""
+def _designs(t: str, ti: int, per_type: int, seed: int, space: str,
+             gpg_root: str | None) -> list:
+    """The default design and `per_type` seeded samples of type `t` from `space`."""
+    from .. import templates
+
+    patterns = [templates.default_pattern(t)]
+    rng = np.random.default_rng([seed, ti])
+    if space == "v1":
+        return patterns + [templates.sample(t, rng) for _ in range(per_type)]
+    from ..templates.space import resolve_spaces, sample_design
+
+    spaces = resolve_spaces(space)
+    if "gpg" in spaces and gpg_root is None:
+        spaces.remove("gpg")  # the template files are not shipped; say so in the CLI
+    for k in range(per_type):
+        sp = spaces[k % len(spaces)]
+        try:
+            patterns.append(sample_design(sp, t, rng, gpg_root=gpg_root).pattern)
+        except templates.TemplateError:
+            continue  # a type without a gpg template, or no valid draw: nothing to hold
+    return patterns
+
+
+def collect_outlines(per_type: int, seed: int, space: str = "v1",
+                     gpg_root: str | None = None, types: tuple[str, ...] | None = None
+                     ) -> dict[str, list[np.ndarray]]:
+    """Canonical outlines (K, 2) cm per slot of `per_type` samples of every template type
+    drawn from `space` ("v1", or a design space v2 spec such as "all")."""
     from .. import templates
 
     out: dict[str, list[np.ndarray]] = {}
     for ti, t in enumerate(templates.TEMPLATE_TYPES):
-        rng = np.random.default_rng([seed, ti])
-        patterns = [templates.default_pattern(t)]
-        patterns += [templates.sample(t, rng) for _ in range(per_type)]
-        for p in patterns:
+        if types is not None and t not in types:
+            continue
+        for p in _designs(t, ti, per_type, seed, space, gpg_root):
             for name, a in slots_of(p).items():
                 panel = p.panels[name]
                 out.setdefault(a.slot, []).append(
@@ -33,19 +64,55 @@ def collect_outlines(per_type: int, seed: int) -> dict[str, list[np.ndarray]]:
     return out
 
 
+def overflow(frames: dict[str, SlotFrame], outlines: dict[str, list[np.ndarray]]
+             ) -> dict[str, dict[str, float]]:
+    """Per slot: the share of sampled panels with any outline point outside its frame, and
+    the farthest such point beyond the frame's edge (cm)."""
+    res = {}
+    for slot, polys in outlines.items():
+        f = frames.get(slot)
+        if f is None:
+            res[slot] = {"panels_outside": 1.0, "max_beyond_cm": float("inf")}
+            continue
+        lo = np.asarray(f.origin)
+        beyond = [float(np.max(np.maximum(lo - q, q - (lo + f.extent)))) for q in polys]
+        res[slot] = {"panels_outside": float(np.mean(np.asarray(beyond) > 0)),
+                     "max_beyond_cm": max(0.0, max(beyond))}
+    return res
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Fit and write `assets/uv_frames.json`; print each slot's extent and 64²/128² texel size."""
-    ap = argparse.ArgumentParser(description=__doc__)
+    """Fit and write frames (default `assets/uv_frames.json`), printing each slot's extent
+    and 64²/128² texel size; or, with --check, print how the samples overflow given frames."""
+    from .frames import load_frames
+
+    ap = argparse.ArgumentParser(prog="python -m nsm_core.uv.fit", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--per-type", type=int, default=300)
     ap.add_argument("--seed", type=int, default=12345)
     ap.add_argument("--margin", type=float, default=MARGIN)
+    ap.add_argument("--space", default="v1", help="v1, or a v2 design space: all, own, "
+                                                  "edits, gpg or a comma list (default v1)")
+    ap.add_argument("--gpg-templates", default=None,
+                    help="folder of Korosteleva templates, for the gpg space")
+    ap.add_argument("--out", type=Path, default=FRAMES_PATH)
+    ap.add_argument("--check", type=Path, default=None, metavar="FRAMES",
+                    help="report overflow of these frames instead of fitting new ones")
     args = ap.parse_args(argv)
-    frames = fit_frames(collect_outlines(args.per_type, args.seed), args.margin)
-    save_frames(frames)
+    if args.space != "v1" and args.gpg_templates is None and "gpg" in args.space + "all":
+        print("note: no --gpg-templates, the gpg space is left out", file=sys.stderr)
+    outlines = collect_outlines(args.per_type, args.seed, args.space, args.gpg_templates)
+    if args.check is not None:
+        for s, o in sorted(overflow(load_frames(str(args.check)), outlines).items()):
+            print(f"{s:22s} {o['panels_outside']:6.1%} of {len(outlines[s]):5d} panels "
+                  f"outside, up to {o['max_beyond_cm']:5.1f} cm beyond")
+        return
+    frames = fit_frames(outlines, args.margin)
+    save_frames(frames, args.out)
     for s, f in frames.items():
         print(f"{s:22s} extent {f.extent:6.1f} cm  s = {f.cm_per_texel(64):.2f} cm @64², "
               f"{f.cm_per_texel(128):.2f} cm @128²")
-    print(f"wrote {FRAMES_PATH}")
+    print(f"wrote {args.out}")
 
 
 if __name__ == "__main__":

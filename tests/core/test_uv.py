@@ -90,3 +90,24 @@ def test_bake_then_lookup_reproduces_draped_vertices(res):
     err = np.linalg.norm(got - pos, axis=1)
     limit = 0.5 if res == 128 else 1.0
     assert err.max() < limit, f"max error {err.max():.3f} cm at {res}²"
+
+
+def test_v2_frames_hold_v2_designs_and_overflow_is_measured(tmp_path):
+    from nsm_core.uv.fit import collect_outlines, overflow
+    from nsm_core.uv.frames import load_frames, save_frames
+
+    types = ("tee", "skirt_2_panels")
+    v2 = collect_outlines(6, seed=3, space="own,edits", types=types)
+    v1 = collect_outlines(6, seed=3, space="v1", types=types)
+    assert set(v2) == set(v1) == {"shirt_front", "shirt_back", "sleeve_lf", "sleeve_lb",
+                                  "sleeve_rf", "sleeve_rb", "skirt_front", "skirt_back"}
+    path = tmp_path / "uv_frames.json"
+    save_frames(fit_frames(v2), path)
+    frames = load_frames(str(path))
+    assert all(o["panels_outside"] == 0.0 for o in overflow(frames, v2).values())
+    # A panel 5 cm past a frame's right edge is counted, and by how far.
+    f = frames["skirt_front"]
+    out = {"skirt_front": [np.array([[f.origin[0] + f.extent + 5.0, f.origin[1] + 1.0]])]}
+    got = overflow(frames, out)["skirt_front"]
+    assert got["panels_outside"] == 1.0 and abs(got["max_beyond_cm"] - 5.0) < 1e-9
+    assert overflow({}, out)["skirt_front"]["panels_outside"] == 1.0
