@@ -59,7 +59,9 @@ class SafetyReport:
 
 
 class GridField:
-    """Fast trilinear read-back of an `SDFGrid` (the same values) with its analytic gradient.
+    """Fast trilinear read-back of an `SDFGrid` (the same values) with its analytic gradient,
+    and `near`: the distance and a smooth outward direction of the points close to the
+    surface, at a cost that goes with how many there are.
 
     One gather of the eight corners per point through flat indices: about 2.5× faster than
     `SDFGrid.__call__`, which matters at a budget of a couple of milliseconds per mesh.
@@ -69,6 +71,7 @@ class GridField:
         self.origin = np.asarray(grid.origin, dtype=np.float64)
         self.spacing = float(grid.spacing)
         values = np.ascontiguousarray(grid.values, dtype=np.float32)
+        self._values = values
         _, ny, nz = values.shape
         self._shape = np.asarray(values.shape)
         self._flat = values.ravel()
@@ -76,10 +79,84 @@ class GridField:
         self._corners = np.array([dx * ny * nz + dy * nz + dz
                                   for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)])
         self._upper = self.origin + self.spacing * (self._shape - 1)
+        # the largest change between neighbouring samples per cm: 1 for a true distance
+        self.lipschitz = max(float(np.abs(np.diff(values, axis=k)).max(initial=0.0))
+                             for k in range(3)) / self.spacing
+        self._bands: dict[float, tuple[np.ndarray, list[np.ndarray]]] = {}
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         """Signed distance (N,) float64 cm at points (N, 3) cm (as `SDFGrid.__call__`)."""
         return self.query(points)[0]
+
+    def _cells(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(flat index of each point's lower cell corner (N,), its position in the cell
+        (N, 3) in [0, 1], its distance beyond the grid box (N,) cm) for finite points."""
+        c = np.clip(p, self.origin, self._upper)
+        g = (c - self.origin) / self.spacing
+        i0 = np.minimum(g.astype(np.int64), self._shape - 2)
+        off = p - c
+        beyond = np.sqrt(np.einsum("ij,ij->i", off, off)) if off.any() else np.zeros(len(p))
+        return i0 @ self._strides, g - i0, beyond
+
+    def _band(self, distance: float) -> tuple[np.ndarray, list[np.ndarray]]:
+        """(row (nx·ny·nz,) int32 of each cell in the band's tables, −1 for a cell whose
+        corners are all ≥ `distance`; four tables (K, 8) float64 of the band's cells: the
+        eight corner distances, then each component of their central-difference
+        gradients — so a point reads contiguous rows), built once per distance."""
+        band = self._bands.get(distance)
+        if band is None:
+            v = self._values
+            nx, ny, nz = v.shape
+            low = np.minimum.reduce([v[dx:nx - 1 + dx, dy:ny - 1 + dy, dz:nz - 1 + dz]
+                                     for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)])
+            inside = np.zeros(v.shape, dtype=bool)
+            inside[:-1, :-1, :-1] = low < distance
+            cells = np.nonzero(inside.ravel())[0]
+            row = np.full(v.size, -1, dtype=np.int32)
+            row[cells] = np.arange(len(cells), dtype=np.int32)
+            corners = cells[:, None] + self._corners
+            tables = [np.ascontiguousarray(x.ravel()[corners], dtype=np.float64)
+                      for x in [v, *np.gradient(v, self.spacing)]]
+            band = self._bands[distance] = (row, tables)
+        return band
+
+    def near(self, points: np.ndarray, distance: float
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(indices (M,) of the finite points (N, 3) cm that may lie closer than `distance`
+        cm to the surface — every one that does, and some that do not —, their signed
+        distance (M,) cm, their unit outward direction (M, 3)).
+
+        A point is looked at only when a corner of its cell is below `distance` (the
+        trilinear value never is below its cell's smallest corner, nor is the value beyond
+        the box below the box's). The direction is the trilinear blend of the grid's
+        central-difference gradients: continuous across cell faces, where the analytic
+        gradient of the trilinear field jumps (a patch straddling a cell face would be
+        pushed two ways and fold).
+        """
+        row, tables = self._band(distance)
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if not np.isfinite(p).all():
+            keep = np.nonzero(np.isfinite(p).all(axis=1))[0]
+            sub, d, g = self.near(p[keep], distance)
+            return keep[sub], d, g
+        c = np.clip(p, self.origin, self._upper)
+        q = (c - self.origin) / self.spacing
+        i0 = np.minimum(q.astype(np.int64), self._shape - 2)
+        r = row[i0 @ self._strides]
+        idx = np.nonzero(r >= 0)[0]
+        r = r[idx]
+        t = q - i0
+        w = _trilinear_weights(t[idx, 0], t[idx, 1], t[idx, 2])
+        # per channel a contiguous (M, 8) read and a row dot: broadcasting over the corner
+        # axis of an (M, 4, 8) block costs ~3× as much (numpy's inner loops would be 4 long)
+        d, gx, gy, gz = [np.einsum("mk,mk->m", np.take(tab, r, axis=0), w) for tab in tables]
+        off = p - c
+        if off.any():
+            d += np.sqrt(np.einsum("ij,ij->i", off[idx], off[idx]))
+        norm = np.maximum(np.sqrt(gx * gx + gy * gy + gz * gz), 1e-12)
+        g = np.stack([gx / norm, gy / norm, gz / norm], axis=1)
+        g[norm < 1e-6] = (0.0, 1.0, 0.0)  # flat: as `_unit`
+        return idx, d, g
 
     def query(self, points: np.ndarray, gradient: bool = False
               ) -> tuple[np.ndarray, np.ndarray | None]:
@@ -89,21 +166,15 @@ class GridField:
         broken = np.asarray(~np.isfinite(p).all(axis=1))
         if broken.any():
             p = np.where(broken[:, None], self.origin, p)
-        c = np.clip(p, self.origin, self._upper)
-        g = (c - self.origin) / self.spacing
-        i0 = np.minimum(g.astype(np.int64), self._shape - 2)
-        t = g - i0
-        v = self._flat[(i0 @ self._strides)[:, None] + self._corners]  # (N, 8), x-major
+        base, t, beyond = self._cells(p)
+        v = self._flat[base[:, None] + self._corners]  # (N, 8), x-major
         tx, ty, tz = t[:, 0:1], t[:, 1:2], t[:, 2]
         dx4 = v[:, 4:] - v[:, :4]
         vx = v[:, :4] + dx4 * tx  # (N, 4) over (y, z)
         dy2 = vx[:, 2:] - vx[:, :2]
         vy = vx[:, :2] + dy2 * ty  # (N, 2) over z
         dz = vy[:, 1] - vy[:, 0]
-        d = (vy[:, 0] + dz * tz).astype(np.float64)
-        off = p - c
-        if off.any():
-            d += np.linalg.norm(off, axis=1)
+        d = (vy[:, 0] + dz * tz).astype(np.float64) + beyond
         d[broken] = np.nan
         if not gradient:
             return d, None
@@ -113,6 +184,17 @@ class GridField:
         g = np.stack([gx, gy, dz], axis=1).astype(np.float64) / self.spacing
         g[broken] = np.nan
         return d, g
+
+
+def _trilinear_weights(tx: np.ndarray, ty: np.ndarray, tz: np.ndarray) -> np.ndarray:
+    """Weights (N, 8) of a cell's corners (x-major, as `GridField._corners`) at in-cell
+    positions (tx, ty, tz) (N,) each in [0, 1]."""
+    ux, uy, uz = 1 - tx, 1 - ty, 1 - tz
+    w = np.empty((len(tx), 8))
+    for k, wxy in enumerate((ux * uy, ux * ty, tx * uy, tx * ty)):
+        w[:, 2 * k] = wxy * uz
+        w[:, 2 * k + 1] = wxy * tz
+    return w
 
 
 _FIELD: list[GridField] = []
@@ -158,6 +240,7 @@ def sdf_gradient(sdf, points: np.ndarray) -> np.ndarray:
 
 
 _GROUPS: LRU[SeamGroups] = LRU(16)
+_LIMITS: LRU[np.ndarray] = LRU(4)  # spike-test limits (E,) per edge pattern lengths
 
 
 @dataclass(frozen=True)
@@ -179,15 +262,20 @@ class SeamGroups:
 
     @staticmethod
     def _build(pairs: np.ndarray) -> SeamGroups:
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
-        members, local = np.unique(np.asarray(pairs), return_inverse=True)
-        local = local.reshape(-1, 2)
-        m = len(members)
-        graph = coo_matrix((np.ones(len(local)), (local[:, 0], local[:, 1])), shape=(m, m))
-        _, group = connected_components(graph, directed=False)
-        return SeamGroups(members, group)
+        members, local = np.unique(pairs, return_inverse=True)
+        a, b = local.reshape(-1, 2).T
+        # Label propagation: every member takes the smallest label of its pairs until
+        # none changes — groups are 2–4 vertices, so a few rounds (a drag that changes an
+        # edge's sample count rebuilds this; scipy's connected_components costs ~4×).
+        label = np.arange(len(members))
+        while True:
+            low = np.minimum(label[a], label[b])
+            if (label[a] == low).all() and (label[b] == low).all():
+                break
+            np.minimum.at(label, a, low)
+            np.minimum.at(label, b, low)
+        _, group = np.unique(label, return_inverse=True)
+        return SeamGroups(members, group.reshape(-1))
 
     def mean(self, values: np.ndarray) -> None:
         """Give every member its group's mean of `values` (V, C), in place."""
@@ -226,44 +314,56 @@ def push_clear(vertices: np.ndarray, clearance: float = CLEARANCE_CM, sdf=None,
                band: float = BAND_CM, report: SafetyReport | None = None) -> np.ndarray:
     """Vertices (V, 3) cm moved so that every one is ≥ `clearance` cm outside the body.
 
-    Each vertex within `clearance + band` of the body moves along the distance gradient to
+    Each vertex within `clearance + band` of the body moves along the outward direction to
     the distance `remap_distance` gives it: a smooth function of where the vertex is, so a
     pushed patch and the vertices around it move together, the push fading to nothing at
-    the band's edge. Vertices that coincide (a closed seam) move alike. What the gradient
-    step leaves short is projected out directly. `sdf`: a `GridField` or any callable
+    the band's edge. Vertices that coincide (a closed seam) move alike. What the first
+    step leaves short steps again along the gradient. `sdf`: a `GridField` (its smooth
+    `near` direction; only vertices in cells near the body are looked at) or any callable
     points (N, 3) cm → (N,) cm, negative inside (default the body's grid).
     """
     sdf = body_field() if sdf is None else sdf
     v = np.array(vertices, dtype=np.float64)
     rep = report if report is not None else SafetyReport()
-    if isinstance(sdf, GridField):  # one read-back gives the gradient too
-        d, grad = sdf.query(v, gradient=True)
+    top = clearance + band
+    grid = isinstance(sdf, GridField)
+    if grid:
+        idx, d, g = sdf.near(v, top)
     else:
-        d, grad = sdf(v), None
+        idx, d = np.arange(len(v)), sdf(v)
     rep.inside_before = int((d < 0).sum())
     rep.close_before = int((d < clearance).sum())
     if rep.close_before == 0:
         return v
-    near = np.nonzero(d < clearance + band)[0]
-    start = v[near].copy()
-    if grad is None:
-        dn, g = _query(sdf, v[near])
+    keep = np.nonzero(d < top)[0]
+    idx, d = idx[keep], d[keep]
+    start = v[idx]
+    g = g[keep] if grid else _query(sdf, start)[1]
+    step = remap_distance(d, clearance, band) - d
+    p = start + step[:, None] * g
+    # The direction is only locally right (a curved patch, where two body parts meet at
+    # the armpit or crotch): step again along the gradient, aiming a little further each
+    # time, which makes the rule exact. A vertex that cannot have landed short is not
+    # looked at again: a grid whose neighbouring samples differ by at most L × their
+    # spacing has a trilinear field that changes by at most L × the L1 length of a move
+    # (and a true distance by at most its length).
+    lip = sdf.lipschitz if grid else 1.0
+    sub = np.nonzero(d - lip * step * np.abs(g).sum(axis=1) < clearance + 1e-6)[0]
+    if grid:  # the rest are ≥ top
+        hit, dn, _ = sdf.near(p[sub], top)
+        sub, d = sub[hit], dn
     else:
-        dn, g = d[near], _unit(grad[near])
-    v[near] += (remap_distance(dn, clearance, band) - dn)[:, None] * g
-    idx = near
-    d = sdf(v[idx])
-    # The gradient of a sampled field is only locally right (a curved patch, where two body
-    # parts meet at the armpit or crotch): step again, aiming a little further each time.
+        d = sdf(p[sub])
     for k in range(12):
         short = d < clearance
         if not short.any():
             break
-        idx = idx[short]
-        dd, gg = _query(sdf, v[idx])
-        v[idx] += np.maximum(clearance + AIM_MARGIN_CM * (k + 2) - dd, 0.0)[:, None] * gg
-        d = sdf(v[idx])
-    delta = np.linalg.norm(v[near] - start, axis=1)
+        sub = sub[short]
+        dd, gg = _query(sdf, p[sub])
+        p[sub] += np.maximum(clearance + AIM_MARGIN_CM * (k + 2) - dd, 0.0)[:, None] * gg
+        d = sdf(p[sub])
+    v[idx] = p
+    delta = np.linalg.norm(p - start, axis=1)
     rep.pushed = int((delta > 1e-9).sum())
     rep.max_push_cm = float(delta.max()) if len(delta) else 0.0
     return v
@@ -299,36 +399,46 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
         rest = np.sqrt(np.einsum("ij,ij->i", d2, d2))
     rest = np.asarray(rest, dtype=np.float64)
     # Overstretched: beyond `stretch` × its pattern length, or (the max-edge rule) beyond
-    # SPIKE_MEDIAN_FACTOR × the median pattern edge while stretched by a quarter or more.
-    limit = np.minimum(stretch * rest + slack,
-                       np.maximum(SPIKE_MEDIAN_FACTOR * np.median(rest), 1.25 * rest + slack)) ** 2
+    # SPIKE_MEDIAN_FACTOR × the median pattern edge while stretched by a quarter or more
+    # (memoised on the pattern lengths: the median alone costs as much as the spike test).
+    limit = _LIMITS.get((rest.tobytes(), stretch, slack), lambda: np.minimum(
+        stretch * rest + slack,
+        np.maximum(SPIKE_MEDIAN_FACTOR * _median(rest), 1.25 * rest + slack)) ** 2)
     fixed = np.zeros(n, dtype=bool)
-    deg = src = dst = None
+    e0, e1 = e[:, 0], e[:, 1]
+    over = _edge_length2(v, e0, e1) > limit
+    left, stalled = int(over.sum()), 0
+    if left:
+        groups = groups if groups is not None else SeamGroups.of(pairs)
     # A spike often spans a few vertices (one bad texel feeds four bilinear lookups): each
     # pass rebuilds the outliers that have sound neighbours, the next the ones inside.
-    d3 = v[e[:, 0]] - v[e[:, 1]]
-    over = np.einsum("ij,ij->i", d3, d3) > limit
-    left, stalled = int(over.sum()), 0
+    # A pass reads only the edges of the overstretched edges' ends (`local`, with every
+    # edge of the `covered` vertices), gathered again only when the spikes reach further.
+    covered = np.zeros(n, dtype=bool)
+    local = np.zeros(0, dtype=np.int64)  # edge ids
     for _ in range(REPAIR_PASSES):
         if not left:
             break
-        if deg is None:  # only meshes with a spike pay for the adjacency
-            groups = groups if groups is not None else SeamGroups.of(pairs)
-            deg = np.bincount(e.ravel(), minlength=n)
-            src = np.concatenate([e[:, 0], e[:, 1]])
-            dst = np.concatenate([e[:, 1], e[:, 0]])
-        bad_deg = np.bincount(e[over].ravel(), minlength=n)
+        ends = e[over].ravel()
+        if not covered[ends].all():
+            covered[ends] = True
+            local = np.nonzero(covered[e0] | covered[e1])[0]
+        le = e[local]
+        lover = over[local]
+        deg = np.bincount(le.ravel(), minlength=n)
+        bad_deg = np.bincount(le[lover].ravel(), minlength=n)
         outlier = (bad_deg * 2 > deg) & (deg > 0)
         # An overstretched edge whose ends both look sound still has a culprit: the end
         # with the larger share of overstretched edges.
-        oe = e[over]
+        oe = le[lover]
         cand = oe[~outlier[oe[:, 0]] & ~outlier[oe[:, 1]]]
         if len(cand):
             share = bad_deg / np.maximum(deg, 1)
             outlier[np.where(share[cand[:, 0]] >= share[cand[:, 1]], cand[:, 0],
                              cand[:, 1])] = True
-        assert src is not None and dst is not None and groups is not None  # set above
-        done = _rebuild(v, uv, outlier, src, dst)
+        assert groups is not None  # set above
+        done = _rebuild(v, uv, outlier, np.concatenate([le[:, 0], le[:, 1]]),
+                        np.concatenate([le[:, 1], le[:, 0]]))
         if not done.any():
             break
         fixed |= done
@@ -342,9 +452,11 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
             v[m[hit]] = mean[g[hit]] / cnt[g[hit], None]
             done[m[hit]] = True
         # only the edges of moved vertices can change; stop when a pass gains nothing
-        touched = done[e[:, 0]] | done[e[:, 1]]
-        d3 = v[e[touched, 0]] - v[e[touched, 1]]
-        over[touched] = np.einsum("ij,ij->i", d3, d3) > limit[touched]
+        if covered[done].all():
+            touched = local[done[le[:, 0]] | done[le[:, 1]]]
+        else:  # a seam partner outside the covered vertices moved along
+            touched = np.nonzero(done[e0] | done[e1])[0]
+        over[touched] = _edge_length2(v, e0[touched], e1[touched]) > limit[touched]
         now = int(over.sum())
         stalled = stalled + 1 if now >= left else 0
         if stalled >= REPAIR_PATIENCE:  # what is left has no sound neighbours
@@ -353,6 +465,26 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
     if report is not None:
         report.repaired = int(fixed.sum())
     return v
+
+
+def _median(x: np.ndarray) -> float:
+    """`np.median` of a 1-D array without its general-case overhead."""
+    k = len(x) // 2
+    if len(x) % 2:
+        return float(np.partition(x, k)[k])
+    part = np.partition(x, [k - 1, k])
+    return float(0.5 * (part[k - 1] + part[k]))
+
+
+def _edge_length2(v: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Squared 3D lengths (E,) of the edges a (E,) → b (E,) of vertices v (V, 3), one
+    coordinate at a time (a row gather of an (N, 3) array costs ~3× as much)."""
+    out = np.zeros(len(a))
+    for k in range(3):
+        c = v[:, k]
+        dk = c[a] - c[b]
+        out += dk * dk
+    return out
 
 
 def _rebuild(v: np.ndarray, uv: np.ndarray, outlier: np.ndarray, src: np.ndarray,
@@ -367,14 +499,14 @@ def _rebuild(v: np.ndarray, uv: np.ndarray, outlier: np.ndarray, src: np.ndarray
         return done
     bad, slot = np.unique(src, return_inverse=True)
     k = len(bad)
-    a = np.c_[uv[dst] - uv[src], np.ones(len(src))]  # (M, 3) neighbour offsets in 2D, 1
+    a = np.ones((len(src), 3))  # (M, 3) neighbour offsets in 2D, 1
+    a[:, :2] = uv[dst] - uv[src]
     ata = np.zeros((k, 3, 3))
     atb = np.zeros((k, 3, 3))
     np.add.at(ata, slot, a[:, :, None] * a[:, None, :])
     np.add.at(atb, slot, a[:, :, None] * v[dst][:, None, :])
-    count = np.bincount(slot, minlength=k)
-    mean = np.stack([np.bincount(slot, weights=v[dst, c], minlength=k) for c in range(3)],
-                    axis=1) / count[:, None]
+    count = ata[:, 2, 2]  # the constant column: neighbour count and position sums
+    mean = atb[:, 2, :] / count[:, None]
     # the fit's constant term is the position at the vertex's own uv; too few or collinear
     # neighbours (a badly conditioned system) fall back to their mean
     ok = (count >= 3) & (np.linalg.det(ata) > 1e-6 * np.einsum("kii->k", ata) ** 3 + 1e-12)
@@ -394,15 +526,21 @@ def smooth_normals(vertices: np.ndarray, faces: np.ndarray, pairs: np.ndarray | 
     v = np.asarray(vertices, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int64)
     n = len(v)
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # |fn| = 2·area
+    # One coordinate at a time: gathering rows of an (N, 3) array costs ~3× as much.
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    f0, f1, f2 = f[:, 0], f[:, 1], f[:, 2]
+    ax, ay, az = x[f0], y[f0], z[f0]
+    ux, uy, uz = x[f1] - ax, y[f1] - ay, z[f1] - az
+    wx, wy, wz = x[f2] - ax, y[f2] - ay, z[f2] - az
     flat = f.ravel()
-    # three bincounts: about 5× faster than building a sparse incidence matrix, and a drag
-    # changes the faces every call, so there is nothing to memoise
-    acc = np.stack([np.bincount(flat, weights=np.repeat(fn[:, k], 3), minlength=n)
-                    for k in range(3)], axis=1)
+    # |cross| = 2·area; bincounts: about 5× faster than building a sparse incidence matrix,
+    # and a drag changes the faces every call, so there is nothing to memoise
+    acc = np.empty((n, 3))
+    for k, c in enumerate((uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx)):
+        acc[:, k] = np.bincount(flat, weights=np.repeat(c, 3), minlength=n)
     groups = groups if groups is not None else SeamGroups.of(pairs)
     groups.sum(acc)
-    norm = np.linalg.norm(acc, axis=1, keepdims=True)
+    norm = np.sqrt(np.einsum("ij,ij->i", acc, acc))[:, None]
     out = acc / np.maximum(norm, 1e-12)
     out[norm[:, 0] < 1e-12] = (0.0, 0.0, 1.0)
     return out

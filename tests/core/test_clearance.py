@@ -94,6 +94,34 @@ def test_grid_field_reads_the_same_distances_as_the_body_grid_and_its_gradient()
         assert np.median(np.abs(num - g[:, k])) < 1e-6
 
 
+def test_near_finds_every_point_in_the_band_with_the_grids_distance_and_a_smooth_direction():
+    grid = body_sdf_grid()
+    field = GridField(grid)
+    rng = np.random.default_rng(1)
+    p = rng.uniform(grid.origin - 5, grid.upper + 5, size=(20000, 3))
+    p[:3] = np.nan  # a broken prediction is skipped
+    idx, d, g = field.near(p, 1.0)
+    exact = grid(np.nan_to_num(p))
+    close = np.nonzero(np.isfinite(p).all(axis=1) & (exact < 1.0))[0]
+    assert len(close) > 100
+    assert np.isin(close, idx).all()  # nothing in the band is missed
+    assert not np.isin(np.arange(3), idx).any()
+    np.testing.assert_allclose(d, exact[idx], atol=1e-5)
+    np.testing.assert_allclose(np.linalg.norm(g, axis=1), 1.0, atol=1e-9)
+    # the direction is continuous: across a cell face it changes by what the step does,
+    # while the trilinear field's own gradient jumps there
+    a = p[close[:200]]
+    a[:, 0] = grid.origin[0] + grid.spacing * (np.floor((a[:, 0] - grid.origin[0])
+                                                        / grid.spacing) + 1)  # on x faces
+    eps = np.array([1e-6, 0.0, 0.0])
+    _, _, g0 = field.near(a - eps, 5.0)
+    _, _, g1 = field.near(a + eps, 5.0)
+    assert np.abs(g0 - g1).max() < 1e-4
+    _, j0 = field.query(a - eps, gradient=True)
+    _, j1 = field.query(a + eps, gradient=True)
+    assert np.abs(j0 - j1).max() > 0.05
+
+
 def test_remap_keeps_order_meets_the_identity_and_never_lands_short():
     d = np.linspace(-5, 5, 20001)
     m = remap_distance(d)
