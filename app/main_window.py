@@ -36,11 +36,9 @@ from .files import AUTOSAVE_MS, default_example, load_any
 from .files import settings as app_settings
 from .measure_dock import MeasureDock
 from .pattern_view import PatternView
-from .qtpost import QtPost
+from .qtpost import Coalesce, QtPost
 from .session import EditorSession, MeshJobResult, describe
 from .viewport import Viewport
-
-MESSAGE_MS = 15_000
 
 
 class MainWindow(QMainWindow):
@@ -81,8 +79,11 @@ class MainWindow(QMainWindow):
         self.docks = DocksController(self)
         self.act = build_actions(self, self)
         self._build_menus()
-        s.mesh_changed.connect(self._show_result)
-        s.message.connect(self._on_message)
+        # Meshes reach the view one per event-loop turn, the newest of each kind
+        # (qtpost.Coalesce).
+        self._shows = Coalesce(self._show_result, self, key=lambda r: r.kind)
+        s.mesh_changed.connect(self._shows.offer)
+        s.message.connect(lambda text, ms: self.statusBar().showMessage(text, ms))
         s.model_changed.connect(self._on_model)
         s.import_finished.connect(self._on_import)
         s.doc.path_changed.connect(self._update_title)
@@ -179,17 +180,10 @@ class MainWindow(QMainWindow):
         self.import_mesh_action = self.act["import_mesh"]
 
     # --- session → views -------------------------------------------------------------------
-    def _on_message(self, text: str, ms: int) -> None:
-        self.statusBar().showMessage(text, ms)
-
     @property
     def last_message(self) -> str:
         """The last status-bar message (tests, tools)."""
         return self.session.last_message
-
-    def show_message(self, text: str, ms: int = MESSAGE_MS) -> None:
-        """Show a message on the status bar (errors too: the app keeps going)."""
-        self.session.say(text, ms)
 
     def _on_model(self, state: str) -> None:
         ok = state == "ready"
@@ -371,6 +365,11 @@ class MainWindow(QMainWindow):
         QMessageBox.about(self, APP_NAME, "<b>NSM Studio</b><br>Structure-preserving 3D "
                           "garment modelling with Neural Sewing Machines.")
 
+    def grab(self, *args):
+        """QWidget.grab, with the 3D view's pixels (a native window is not in Qt's)."""
+        pixmap = super().grab(*args)
+        return self.viewport.paint_grab(pixmap, self) if not args else pixmap
+
     # --- closing ---------------------------------------------------------------------------
     def closeEvent(self, event: QCloseEvent) -> None:  # noqa: N802 - Qt's name
         """Clean exit: stop jobs and physics, drop the recovery file, release the 3D view."""
@@ -380,6 +379,7 @@ class MainWindow(QMainWindow):
         self.files.autosaver.stop()
         self.files.autosaver.discard()
         self.physics.pause_timer.stop()
+        self._shows.discard()
         self.session.close()
         self.pattern_view.close_view()
         self.viewport.close_viewer()

@@ -11,7 +11,7 @@ from __future__ import annotations
 from itertools import count
 
 import numpy as np
-from PySide6.QtCore import QPointF, QRectF, Qt, QTimer, Signal
+from PySide6.QtCore import QPointF, QRectF, Qt, Signal
 from PySide6.QtGui import QBrush, QColor, QPainter, QPainterPath, QPen
 from PySide6.QtWidgets import QGraphicsPathItem, QGraphicsScene, QGraphicsView
 
@@ -43,8 +43,10 @@ from .pattern_items import (
     start_drag,
     warned_pen,
 )
+from .qtpost import Coalesce
 
 MIN_SCALE, MAX_SCALE = 0.4, 200.0  # pixels per cm
+DRAG_EDIT_MS = 33  # a drag's edits at most ~30 a second (the 2D follows at that rate)
 
 
 class PatternView(QGraphicsView):
@@ -83,7 +85,9 @@ class PatternView(QGraphicsView):
         self._space = False
         self._serial = count(1)
         self._structure = None
-        self._move_to: QPointF | None = None
+        # A drag applies the newest mouse position at most every DRAG_EDIT_MS, on its own
+        # event-loop turn (see qtpost.Coalesce); the release position always.
+        self._moves = Coalesce(self.drag_to, self, DRAG_EDIT_MS)
         self._warned: set[EdgeRef] = set()
         self.doc.pattern_changed.connect(self._on_pattern_changed)
         self._rebuild()
@@ -307,12 +311,7 @@ class PatternView(QGraphicsView):
             self.verticalScrollBar().setValue(self.verticalScrollBar().value() - int(d.y()))
             return
         if self._drag is not None:
-            # Mouse moves arrive faster than an edit is applied when the GUI is busy:
-            # apply only the newest position, once the queued events are handled.
-            first = self._move_to is None
-            self._move_to = self.mapToScene(event.position().toPoint())
-            if first:
-                QTimer.singleShot(0, self._apply_move)
+            self._moves.offer(self.mapToScene(event.position().toPoint()))
             return
         item = pick_item(self, event.position())
         ref = item.ref if isinstance(item, EdgeItem) else None
@@ -331,7 +330,7 @@ class PatternView(QGraphicsView):
             self.unsetCursor()
             return
         if self._drag is not None:
-            self._apply_move()  # the release position is always applied
+            self._moves.flush()  # the last position is always applied
             self._drag = None
             return
         super().mouseReleaseEvent(event)
@@ -381,13 +380,9 @@ class PatternView(QGraphicsView):
         return self.doc.edit(candidate, f"Move {d.key.panel} {what} {d.key.index}",
                              merge_key=("drag", d.serial))
 
-    def _apply_move(self) -> None:
-        pos, self._move_to = self._move_to, None
-        if pos is not None:
-            self.drag_to(pos)
-
     def end_drag(self) -> None:
         """Finish the drag (as a mouse release does)."""
+        self._moves.discard()
         self._drag = None
 
     # --- painting -----------------------------------------------------------------------------

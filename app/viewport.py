@@ -15,8 +15,8 @@ import time
 import numpy as np
 import pyvista as pv
 import vtk
-from PySide6.QtCore import QEvent, QObject, QTimer, Signal
-from PySide6.QtGui import QAction
+from PySide6.QtCore import QEvent, QObject, QPoint, QTimer, Signal
+from PySide6.QtGui import QAction, QPixmap
 from PySide6.QtWidgets import QToolBar, QVBoxLayout, QWidget
 from pyvistaqt import QtInteractor
 
@@ -25,10 +25,12 @@ from nsm_core.camera import camera_position
 from nsm_core.colors import panel_rgb
 from nsm_core.readout import ReadoutMesh
 
+from .vtk_native import NativePlotter, native_available
+
 BODY_COLOR = "#d9cfc7"
 SEAM_COLOR = "#202020"
-POLISH_MS = 500  # after the last new mesh (a pause, not a slow drag), one full-resolution,
-# anti-aliased render
+POLISH_MS = 500  # after the last new mesh (a pause, not a slow drag), one full-resolution
+# render
 DRAFT_BUDGET_MS = 30.0  # a draft render aims at this; its scale adapts (cost ~ scale²)
 DRAFT_SCALES = (0.35, 1.0)  # the draft's fraction of the pixels' side, lowest and highest
 _SEAM_JUMP = 3.0  # seam polyline breaks where consecutive samples are this × median apart
@@ -72,7 +74,11 @@ class Viewport(QWidget):
         layout.setSpacing(0)
         self.toolbar = QToolBar("3D view", self)
         layout.addWidget(self.toolbar)
-        self.plotter = QtInteractor(self, auto_update=False)
+        # A native child window where X11 allows it (no whole-window GL composite per
+        # flush, see app/vtk_native.py), else pyvistaqt's QOpenGLWidget.
+        self.native = native_available()
+        self.plotter = (NativePlotter(self) if self.native
+                        else QtInteractor(self, auto_update=False))
         layout.addWidget(self.plotter.interactor, 1)
         self.last_show_ms = 0.0  # GUI-thread time of the last mesh: point update + render
         self.renders = 0
@@ -85,8 +91,10 @@ class Viewport(QWidget):
         self.plotter.enable_anti_aliasing("fxaa")
         # Software GL is fill-bound (a render costs ~ its pixel count) and FXAA is one more
         # full-screen pass: a new mesh renders as a draft (a fraction of the width and
-        # height that keeps it near DRAFT_BUDGET_MS, scaled up by the blit, no FXAA);
-        # once the meshes stop coming the view is polished at full resolution with FXAA.
+        # height that keeps it near DRAFT_BUDGET_MS, scaled up by the blit); once the
+        # meshes stop coming the view is polished at full resolution. FXAA only for
+        # pictures (screenshots, window grabs): on screen it cost 25 of a 67 ms still
+        # frame here, over the 50 ms an idle window may stall, for softer silhouettes.
         self._draft = False
         self._draft_scale = 0.5
         self._polish = QTimer(self)
@@ -210,14 +218,19 @@ class Viewport(QWidget):
         self._draft_scale = float(min(max(0.5 * (self._draft_scale + want), lo), hi))
 
     def _set_draft(self, on: bool) -> None:
-        """Render at the draft scale without FXAA (on), or at full resolution with it."""
+        """Render at the draft scale (on), or at full resolution; FXAA off."""
+        self.plotter.renderer.SetUseFXAA(False)
         if on == self._draft and not on:
             return
         self._draft = on
+        self._show_body()
+        s = self._draft_scale if on else 1.0
+        if self.native:
+            self.plotter.frame_scale = s  # drawn small, blitted up (app/vtk_native.py)
+            return
         widget = self.plotter.interactor
         rw = self.plotter.render_window
         dpr = widget.devicePixelRatioF()
-        s = self._draft_scale if on else 1.0
         w = max(1, round(widget.width() * dpr * s))
         h = max(1, round(widget.height() * dpr * s))
         iren = rw.GetInteractor()
@@ -227,8 +240,6 @@ class Viewport(QWidget):
             iren.UpdateSize(w, h)
         else:
             rw.SetSize(w, h)
-        self.plotter.renderer.SetUseFXAA(not on)
-        self._show_body()
 
     def _show_body(self) -> None:
         self._body_actor.SetVisibility(self._body_visible and not self._draft)
@@ -245,8 +256,10 @@ class Viewport(QWidget):
             return
         self._polish_render()
 
-    def _polish_render(self) -> None:
+    def _polish_render(self, fxaa: bool = False) -> None:
+        """A full-resolution frame; with FXAA for a picture."""
         self._set_draft(False)
+        self.plotter.renderer.SetUseFXAA(fxaa)
         self.render_now()
 
     def request_render(self) -> None:
@@ -278,7 +291,7 @@ class Viewport(QWidget):
         """Name of the garment panel under widget pixel (x, y) ('' when none)."""
         if self._garment_actor is None or not self._has_mesh:
             return ""
-        if self._draft:
+        if self._draft and not self.native:
             self._polish.stop()
             self._polish_render()  # picking reads full-resolution display coordinates
         ratio = self.plotter.interactor.devicePixelRatioF()
@@ -295,7 +308,7 @@ class Viewport(QWidget):
 
     def screen_point(self, point: np.ndarray) -> tuple[int, int]:
         """Widget pixel of a 3D point (cm): where a click lands on it (tests, tools)."""
-        if self._draft:
+        if self._draft and not self.native:
             self._polish.stop()
             self._polish_render()
         ren = self.plotter.renderer
@@ -370,8 +383,17 @@ class Viewport(QWidget):
     def screenshot(self, path: str) -> None:
         """Save a PNG of the 3D view (at full resolution)."""
         self._polish.stop()
-        self._polish_render()
+        self._polish_render(fxaa=True)
         self.plotter.screenshot(str(path))
+
+    def paint_grab(self, pixmap: QPixmap, top: QWidget) -> QPixmap:
+        """`pixmap` (a `grab()` of `top`) with the 3D image drawn in: a native window's
+        pixels are not in Qt's backing store (the FBO widget's are: nothing to do)."""
+        if self.native:
+            self._polish.stop()
+            self._polish_render(fxaa=True)
+            self.plotter.grab_into(pixmap, self.plotter.mapTo(top, QPoint(0, 0)))
+        return pixmap
 
     def close_viewer(self) -> None:
         """Release the VTK render window (call before the widget goes away)."""
