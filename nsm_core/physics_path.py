@@ -33,6 +33,13 @@ CACHE_ENV = "NSM_PHYSICS_CACHE"
 BOUNDS_MARGIN_CM = 40.0
 MAX_EDGE_RATIO = 8.0
 MAX_INSIDE_SHARE = 0.02
+# The safety net keeps every vertex outside the body, not every face: a panel D sank into
+# the body comes out as a fold of long faces across it. A face whose centroid is more than
+# CUT_DEPTH_CM inside cuts into the body. Measured on the live model (v1): at most 0.18 %
+# of faces over 190 template defaults and v1/own samples of the 19 types (defaults: 0),
+# 0.58 % for GarmentCode's shirt_mean and 0.67 % for js_mean_all decoded with unlimited γ.
+CUT_DEPTH_CM = 0.5
+MAX_CUT_IN_SHARE = 0.003
 
 
 def default_cache_dir() -> Path:
@@ -48,29 +55,33 @@ def default_cache_dir() -> Path:
 class Plausibility:
     """How a garment mesh sits on the body: `in_bounds` share of vertices within the
     body's bounding box widened by `BOUNDS_MARGIN_CM`, `edge_ratio` longest welded edge
-    over the median, `inside` share of vertices inside the body (signed distance < 0)."""
+    over the median, `inside` share of vertices inside the body (signed distance < 0),
+    `cut_in` share of faces whose centroid is over `CUT_DEPTH_CM` inside it."""
 
     in_bounds: float
     edge_ratio: float
     inside: float
+    cut_in: float = 0.0
 
     @property
     def ok(self) -> bool:
-        """All three criteria met."""
-        return self.in_bounds >= 1.0 and self.edge_ratio <= MAX_EDGE_RATIO and \
-            self.inside < MAX_INSIDE_SHARE
+        """All four criteria met."""
+        return self.shape_ok and self.inside < MAX_INSIDE_SHARE
 
     @property
     def shape_ok(self) -> bool:
-        """Placed and unbroken (bounds and edges), whatever the body clearance."""
-        return self.in_bounds >= 1.0 and self.edge_ratio <= MAX_EDGE_RATIO
+        """Placed, unbroken (bounds and edges) and not sunk into the body (faces), whatever
+        the vertices' clearance."""
+        return self.in_bounds >= 1.0 and self.edge_ratio <= MAX_EDGE_RATIO and \
+            self.cut_in <= MAX_CUT_IN_SHARE
 
     def describe(self) -> str:
-        """One line: the three figures against their limits."""
+        """One line: the four figures against their limits."""
         return (f"{self.in_bounds:.1%} of vertices within the body bounds + "
                 f"{BOUNDS_MARGIN_CM:.0f} cm, longest welded edge {self.edge_ratio:.1f}× the "
                 f"median (≤ {MAX_EDGE_RATIO:g}), {self.inside:.2%} inside the body "
-                f"(< {MAX_INSIDE_SHARE:.0%})")
+                f"(< {MAX_INSIDE_SHARE:.0%}), {self.cut_in:.2%} of faces cut into it "
+                f"(≤ {MAX_CUT_IN_SHARE:.1%})")
 
 
 def plausibility(mesh) -> Plausibility:
@@ -79,18 +90,21 @@ def plausibility(mesh) -> Plausibility:
 
     v = np.asarray(mesh.vertices, dtype=np.float64)
     if len(v) == 0 or not np.isfinite(v).all():
-        return Plausibility(0.0, float("inf"), 1.0)
+        return Plausibility(0.0, float("inf"), 1.0, 1.0)
     lo, hi = load_body("display").bounds
     inb = float(np.all((v >= lo - BOUNDS_MARGIN_CM) & (v <= hi + BOUNDS_MARGIN_CM), axis=1).mean())
+    inside = float((body_signed_distance(v) < 0).mean())
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    cut = float((body_signed_distance(v[faces].mean(1)) < -CUT_DEPTH_CM).mean()) \
+        if len(faces) else 0.0
     if np.abs(v).max() > 1e6:  # kilometres off: exploded (welding would overflow int64)
-        return Plausibility(inb, float("inf"), float((body_signed_distance(v) < 0).mean()))
+        return Plausibility(inb, float("inf"), inside, cut)
     m = mesh.copy()
     m.merge_vertices()
     length = np.asarray(m.edges_unique_length)
     med = float(np.median(length)) if len(length) else 0.0
     ratio = float(length.max() / med) if med > 0 else float("inf")
-    inside = float((body_signed_distance(v) < 0).mean())
-    return Plausibility(inb, ratio, inside)
+    return Plausibility(inb, ratio, inside, cut)
 
 
 @dataclass
@@ -244,5 +258,6 @@ def garment_mesh(pattern: SewingPattern, model, *, physics: str = "auto", progre
                         + p.describe() + f"): the pattern is {where}")
 
 
-__all__ = ["PHYSICS_VERSION", "Plausibility", "PhysicsMeshResult", "default_cache_dir",
-           "garment_mesh", "pattern_digest", "physics_mesh", "plausibility"]
+__all__ = ["CUT_DEPTH_CM", "MAX_CUT_IN_SHARE", "PHYSICS_VERSION", "Plausibility",
+           "PhysicsMeshResult", "default_cache_dir", "garment_mesh", "pattern_digest",
+           "physics_mesh", "plausibility"]

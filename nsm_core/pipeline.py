@@ -18,7 +18,13 @@ import torch
 
 from .assets import MODEL_DIR
 from .encoding import PCAEncoder
-from .encoding.coverage import Coverage, DesignSpace, space_for_encoder
+from .encoding.coverage import (
+    Coverage,
+    DesignSpace,
+    GammaLimits,
+    gamma_limits,
+    space_for_encoder,
+)
 from .errors import ModelFileError
 from .memory import Trimmer
 from .model.decoder import Decoder
@@ -46,30 +52,42 @@ class MeshResult:
     # How far the pattern (or γ) is from what this model was trained on; None when the
     # model ships no coverage limits.
     coverage: Coverage | None = None
+    # Per group: how many of γ's coefficients D was given at the training range's edge
+    # instead (`GammaLimits`); `gamma` above is the unlimited one.
+    limited: dict[str, int] = field(default_factory=dict)
+    limit_reason: str = ""  # the words for `limited` when there is no `coverage` to hold them
 
     @property
     def in_range(self) -> bool:
         """False when the design is outside the model's training space (see `range_reason`)."""
-        return self.coverage is None or self.coverage.inside
+        return (self.coverage is None or self.coverage.inside) and not self.limited
 
     @property
     def range_reason(self) -> str:
         """Which groups are out of range and how far ('' in range)."""
-        return "" if self.coverage is None else self.coverage.reason
+        return self.limit_reason if self.coverage is None else self.coverage.reason
 
 
 class GarmentModel:
-    """The Neural Sewing Machine at inference: PCA encoder + decoder D + readout."""
+    """The Neural Sewing Machine at inference: PCA encoder + decoder D + readout.
+
+    D is only ever given coefficients within their training range (`gamma_limits`: the
+    space's stored ranges plus a margin, or a fixed bound without them); `limit=False`
+    hands it γ as it is."""
 
     def __init__(self, decoder: Decoder, encoder: PCAEncoder, frames: dict[str, SlotFrame],
-                 threads: int | None = None, space: DesignSpace | None = None):
+                 threads: int | None = None, space: DesignSpace | None = None,
+                 limit: bool = True):
         self.decoder = decoder.eval()
         self.encoder = encoder
         # The design space the model knows: its own encoder with the training's limits.
         self.space = None if space is None else DesignSpace(space.name, encoder,
                                                             space.score_limits,
                                                             space.outline_limit_cm,
-                                                            space.outline_limits)
+                                                            space.outline_limits,
+                                                            space.coeff_ranges)
+        self.gamma_limits: GammaLimits | None = (gamma_limits(encoder, self.space) if limit
+                                                 else None)
         self.frames = frames
         self.registry = encoder.registry
         self.res = decoder.config.res
@@ -105,14 +123,22 @@ class GarmentModel:
     def _present_slots(self, gamma: np.ndarray) -> list[str]:
         return [s for g in self.encoder.present_groups(gamma) for s in self.registry.groups[g]]
 
+    def limit_gamma(self, gamma: np.ndarray) -> tuple[np.ndarray, dict[str, int]]:
+        """(the γ (dim,) float32 D is given, limited coefficients per group): γ clipped to
+        the training range; γ itself when it is inside (or the model has no limit)."""
+        if self.gamma_limits is None:
+            return np.asarray(gamma, dtype=np.float32), {}
+        return self.gamma_limits.apply(gamma)
+
     @torch.inference_mode()
     def decode_maps(self, gamma: np.ndarray, slots: list[str] | None = None
                     ) -> dict[str, np.ndarray]:
-        """(R, R, 3) float32 cm UV-position map per slot (default: every present slot)."""
+        """(R, R, 3) float32 cm UV-position map per slot (default: every present slot), of
+        γ limited to the training range (`limit_gamma`)."""
         slots = self._present_slots(gamma) if slots is None else slots
         if not slots:
             return {}
-        g = torch.as_tensor(np.asarray(gamma, dtype=np.float32))[None]
+        g = torch.as_tensor(self.limit_gamma(gamma)[0])[None]
         idx = torch.tensor([self._slot_index[s] for s in slots])
         out = self.decoder(g, torch.zeros(len(slots), dtype=torch.long), idx)
         arr = out.permute(0, 2, 3, 1).numpy()
@@ -151,8 +177,16 @@ class GarmentModel:
             cov = None if self.space is None else self.space.coverage_gamma(gamma)
             masks = masks or "pca"
             pattern = None
+        # D extrapolates badly (a near-degenerate component whitens a few cm into hundreds),
+        # so it gets the limited γ; the verdict above and the PCA⁻¹ outlines below keep the
+        # raw one: PCA⁻¹ is linear, so its outline is the shape asked for, and limiting
+        # it would move the panel away from the pattern the user drew.
+        gamma_d, limited = self.limit_gamma(gamma)
+        if cov is not None and limited:
+            assert self.gamma_limits is not None  # nothing is limited without limits
+            cov.note_limited(limited, self.gamma_limits.words)
         t1 = time.perf_counter()
-        maps = self.decode_maps(gamma)
+        maps = self.decode_maps(gamma_d)
         t2 = time.perf_counter()
         if pattern is None or masks == "pca":
             if pattern is None:
@@ -169,7 +203,9 @@ class GarmentModel:
         ms = {"encode_ms": (t1 - t0) * 1e3, "decode_ms": (t2 - t1) * 1e3,
               "masks_ms": (t3 - t2) * 1e3, "readout_ms": (t4 - t3) * 1e3,
               "total_ms": (t4 - t0) * 1e3}
-        return MeshResult(ro, ms, pattern, gamma, masks, maps, cov)
+        why = "" if not limited or self.gamma_limits is None else \
+            self.gamma_limits.reason(limited)
+        return MeshResult(ro, ms, pattern, gamma, masks, maps, cov, limited, why)
 
     # ---- pattern-space helpers -------------------------------------------------------------
 

@@ -6,8 +6,9 @@ reads the v1 dataset's train split (its designs), the v2 dataset's when given, a
 `--per-type` designs per base type from the v2 parametric spaces `own` and `gpg` (drawn
 with the dataset builder's seeds, so they are designs the v2 build drapes), fits a PCA
 encoder on them (`assets/model/encoder_v2.npz`) and writes both spaces' shape-score
-limits to `assets/model/coverage.json` (v1's measured with the shipped encoder on v1's
-designs).
+limits and coefficient ranges to `assets/model/coverage.json` (v1's measured with the
+shipped encoder on v1's designs). `--limits-only` keeps both shipped encoders as they are
+and rewrites only what coverage.json holds, from the same designs.
 
 The `edits` space is left out of the fit on purpose: a random vertex move is a direction
 no 12-component PCA holds, and fitting on them spends the components on noise (the
@@ -84,6 +85,9 @@ def _main(argv: list[str] | None = None) -> int:
     f.add_argument("--gpg-templates", default=None, metavar="DIR")
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--out", default=str(MODEL_DIR))
+    f.add_argument("--limits-only", action="store_true",
+                   help="keep the shipped encoder_v2.npz (no refit); rewrite only the limits "
+                        "and coefficient ranges in coverage.json")
     args = ap.parse_args(argv)
     from tqdm import tqdm
 
@@ -116,8 +120,11 @@ def _main(argv: list[str] | None = None) -> int:
     shipped = PCAEncoder.load(out / SPACE_FILES["v1"])
     space_v1 = fit_space("v1", v1, encoder=shipped) if v1 else None
     pats = v1 + v2
-    space_v2 = fit_space("v2", pats, weights=source_weights(pats))
-    space_v2.encoder.save(out / SPACE_FILES["v2"])
+    if args.limits_only:
+        space_v2 = fit_space("v2", pats, encoder=PCAEncoder.load(out / SPACE_FILES["v2"]))
+    else:
+        space_v2 = fit_space("v2", pats, weights=source_weights(pats))
+        space_v2.encoder.save(out / SPACE_FILES["v2"])
     save_limits([s for s in (space_v1, space_v2) if s is not None], out)
     print(f"v2 space: {len(v1) + len(v2)} designs ({len(v1)} v1 train + {len(v2)} v2) -> "
           f"{out / SPACE_FILES['v2']}, limits in {out / LIMITS_FILE}")

@@ -16,6 +16,11 @@ group's training shapes are themselves reconstructed less well) and a score with
 limit. A `DesignSpace` is an encoder plus those limits; spaces are
 stored in `assets/model/` ("v1": the shipped model's encoder; "v2": refitted on design
 space v2 by `python -m nsm_core.data.space_fit`).
+
+A space also keeps each coefficient's training range (`coeff_ranges`): `GammaLimits` clips
+the γ handed to the decoder to it (plus `RANGE_MARGIN`), because D extrapolates badly: a
+near-degenerate component (std ~0.01 cm) whitens a few cm of shape into coefficients in
+the hundreds. A pattern whose γ had to be limited is outside, and says so.
 """
 
 from __future__ import annotations
@@ -38,6 +43,15 @@ OUTLINE_LIMIT_CM = 1.0  # p95 outline reconstruction error a covered group may h
 SCORE_QUANTILE = 99.5  # training quantile of the shape score that sets its limit
 LIMITS_FILE = "coverage.json"  # per space: encoder file and per-group score limits
 SPACE_FILES = {"v1": "encoder.npz", "v2": "encoder_v2.npz"}
+# Whitened units (training std of each component): how far beyond the training's own
+# extremes a coefficient may go before the decoder is given that bound instead. A fresh
+# design of the same space passes its training range by up to 1.9 (p99 0.7) on its worst
+# coefficient: with 1.0, 0.4 % of 480 v1 samples (0.2 % of v2's) are limited, with 0.25, 3 %.
+RANGE_MARGIN = 1.0
+# Whitened units: the limit of every coefficient where a space stores no training ranges
+# (files written before them, or a model with no coverage limits at all). Whitened
+# coefficients are ~N(0, 1) on the training set and the shipped ranges reach 2.4-9.1.
+FALLBACK_BOUND = 5.0
 
 
 @dataclass
@@ -51,6 +65,7 @@ class GroupCoverage:
     inside: bool
     reason: str = ""
     outline_limit_cm: float = OUTLINE_LIMIT_CM
+    limited: int = 0  # coefficients given to the decoder at their training range instead
 
 
 @dataclass
@@ -89,7 +104,24 @@ class Coverage:
                                "outline_max_cm": round(g.outline_max_cm, 4),
                                "score": round(g.score, 4), "score_limit": round(g.score_limit, 4),
                                "outline_limit_cm": round(g.outline_limit_cm, 4),
+                               "limited": g.limited,
                                "inside": g.inside} for k, g in self.groups.items()}}
+
+    def note_limited(self, limited: dict[str, int], words: dict[str, str]) -> None:
+        """Mark the groups whose coefficients `GammaLimits.apply` limited (to `words[group]`,
+        e.g. "the training range") as outside, and say so in their reason."""
+        for name, n in limited.items():
+            g = self.groups.get(name)
+            if g is None:  # an absent group's coefficients (a hand-made γ): no figures
+                continue
+            g.limited = n
+            g.inside = False
+            g.reason = ", ".join(r for r in (g.reason, limited_reason(n, words[name])) if r)
+
+
+def limited_reason(n: int, what: str) -> str:
+    """The words for a group with `n` limited coefficients."""
+    return f"shape limited to {what} on {n} component{'s' if n != 1 else ''}"
 
 
 @dataclass
@@ -101,6 +133,9 @@ class DesignSpace:
     score_limits: dict[str, float]
     outline_limit_cm: float = OUTLINE_LIMIT_CM
     outline_limits: dict[str, float] = field(default_factory=dict)  # per group, cm
+    # Per group (2, h): the training designs' lowest and highest value of each γ coefficient
+    # (γ units: whitened when the encoder whitens); empty when the file predates them.
+    coeff_ranges: dict[str, np.ndarray] = field(default_factory=dict)
 
     def outline_limit(self, group: str) -> float:
         """The outline p95 error (cm) a covered group may have."""
@@ -156,6 +191,57 @@ class DesignSpace:
         return self.coverage_raw(self.encoder.raw(pattern))
 
 
+@dataclass(frozen=True)
+class GammaLimits:
+    """What the decoder may be given: `lo`, `hi` (dim,) float32 per γ entry (γ units, ±inf on
+    the presence flags); `groups` in γ order with `h` coefficients each; `words` per group
+    for a reason ("the training range", or the fixed bound where no range is stored)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    groups: tuple[str, ...]
+    h: int
+    words: dict[str, str]
+
+    def apply(self, gamma: np.ndarray) -> tuple[np.ndarray, dict[str, int]]:
+        """(γ (dim,) float32 clipped to the limits, limited coefficients per group); γ itself
+        (the same array) when nothing is beyond them, so in-range meshes are unchanged."""
+        g = np.asarray(gamma, dtype=np.float32)
+        beyond = (g < self.lo) | (g > self.hi)
+        if not beyond.any():
+            return g, {}
+        n = beyond[:len(self.groups) * self.h].reshape(len(self.groups), self.h).sum(1)
+        return (np.clip(g, self.lo, self.hi),
+                {name: int(k) for name, k in zip(self.groups, n, strict=True) if k})
+
+    def reason(self, limited: dict[str, int]) -> str:
+        """`Coverage.reason`-style words for limited groups with no coverage figures."""
+        return "; ".join(f"{g}: {limited_reason(n, self.words[g])}" for g, n in limited.items())
+
+
+def gamma_limits(encoder: PCAEncoder, space: DesignSpace | None = None,
+                 margin: float = RANGE_MARGIN, fallback: float = FALLBACK_BOUND) -> GammaLimits:
+    """The decoder's γ limits for `encoder`: each coefficient's training range in `space`
+    widened by `margin`, or ±`fallback` where the space (or its group) stores none; both in
+    whitened units (scaled by the component's std for an encoder that does not whiten)."""
+    lo = np.full(encoder.dim, -np.inf)
+    hi = np.full(encoder.dim, np.inf)
+    words = {}
+    ranges = space.coeff_ranges if space is not None else {}
+    for g in encoder.groups:
+        pca = encoder.pca.get(g)
+        unit = pca.std if (pca is not None and not encoder.whiten) else np.ones(encoder.h)
+        sl = encoder.group_slice(g)
+        if g in ranges:
+            lo[sl], hi[sl] = ranges[g][0] - margin * unit, ranges[g][1] + margin * unit
+            words[g] = "the training range"
+        else:
+            lo[sl], hi[sl] = -fallback * unit, fallback * unit
+            words[g] = f"±{fallback:g} training std"
+    return GammaLimits(lo.astype(np.float32), hi.astype(np.float32), tuple(encoder.groups),
+                       encoder.h, words)
+
+
 def fit_space(name: str, patterns: list[SewingPattern], encoder: PCAEncoder | None = None,
               weights: np.ndarray | None = None) -> DesignSpace:
     """A design space from training patterns: `encoder` as given (already fitted, e.g. a
@@ -165,17 +251,28 @@ def fit_space(name: str, patterns: list[SewingPattern], encoder: PCAEncoder | No
         encoder = PCAEncoder().fit(patterns, weights)
     scores: dict[str, list[float]] = {}
     errors: dict[str, list[float]] = {}
+    coeffs: dict[str, list[np.ndarray]] = {}
     for p in patterns:
         raw = {g: x for g, x in encoder.raw(p).items() if g in encoder.pca}
         gamma = encoder.encode_raw(raw)
         rec = encoder.decode_raw(gamma, list(raw))
         for g, x in raw.items():
-            scores.setdefault(g, []).append(float(np.linalg.norm(gamma[encoder.group_slice(g)])))
+            c = gamma[encoder.group_slice(g)]
+            coeffs.setdefault(g, []).append(c)
+            scores.setdefault(g, []).append(float(np.linalg.norm(c)))
             errors.setdefault(g, []).append(float(np.percentile(
                 np.linalg.norm(rec[g] - x, axis=-1), 95)))
     limits = {g: float(np.percentile(s, SCORE_QUANTILE)) for g, s in scores.items()}
     outline = {g: float(np.percentile(e, SCORE_QUANTILE)) for g, e in errors.items()}
-    return DesignSpace(name, encoder, limits, outline_limits=outline)
+    ranges = {g: np.stack([np.min(c, 0), np.max(c, 0)]).astype(np.float64)
+              for g, c in coeffs.items()}
+    return DesignSpace(name, encoder, limits, outline_limits=outline, coeff_ranges=ranges)
+
+
+def _outward(r: np.ndarray, digits: int = 4) -> dict[str, list[float]]:
+    """A (2, h) range as JSON lists, rounded outwards so it still holds every design."""
+    k = 10.0 ** digits
+    return {"lo": (np.floor(r[0] * k) / k).tolist(), "hi": (np.ceil(r[1] * k) / k).tolist()}
 
 
 def save_limits(spaces: list[DesignSpace], model_dir: str | os.PathLike) -> None:
@@ -186,7 +283,8 @@ def save_limits(spaces: list[DesignSpace], model_dir: str | os.PathLike) -> None
         data[sp.name] = {"encoder": SPACE_FILES[sp.name], "score_quantile": SCORE_QUANTILE,
                          "outline_limit_cm": sp.outline_limit_cm,
                          "outline_limits": {g: round(v, 5) for g, v in sp.outline_limits.items()},
-                         "score_limits": {g: round(v, 5) for g, v in sp.score_limits.items()}}
+                         "score_limits": {g: round(v, 5) for g, v in sp.score_limits.items()},
+                         "coeff_ranges": {g: _outward(r) for g, r in sp.coeff_ranges.items()}}
     atomic_write_bytes(path, (json.dumps(data, indent=1) + "\n").encode())
 
 
@@ -207,9 +305,17 @@ def _load_space(name: str, model_dir: str) -> DesignSpace:
     except (KeyError, ValueError) as exc:
         raise ModelFileError(path, f"no design space '{name}' ({exc})") from None
     enc = PCAEncoder.load(Path(model_dir) / entry["encoder"])
+    ranges = {}
+    for g, r in entry.get("coeff_ranges", {}).items():
+        arr = np.array([r.get("lo"), r.get("hi")], dtype=np.float64)
+        if arr.shape != (2, enc.h) or not np.isfinite(arr).all() or (arr[0] > arr[1]).any():
+            raise ModelFileError(path, f"space '{name}': group '{g}' has a bad coefficient "
+                                       f"range (need lo <= hi, {enc.h} values each)")
+        ranges[g] = arr
     return DesignSpace(name, enc, {g: float(v) for g, v in entry["score_limits"].items()},
                        float(entry.get("outline_limit_cm", OUTLINE_LIMIT_CM)),
-                       {g: float(v) for g, v in entry.get("outline_limits", {}).items()})
+                       {g: float(v) for g, v in entry.get("outline_limits", {}).items()},
+                       ranges)
 
 
 def space_for_encoder(encoder_file: str, model_dir: str | os.PathLike) -> DesignSpace | None:

@@ -12,11 +12,14 @@ import pytest
 from nsm_core import templates as T
 from nsm_core.encoding.coverage import (
     OUTLINE_LIMIT_CM,
+    RANGE_MARGIN,
     coverage_report,
     fit_space,
+    gamma_limits,
     load_space,
     save_limits,
 )
+from nsm_core.errors import ModelFileError
 from nsm_core.pattern.edit import HandleKey, handle_position, move_handle
 from nsm_core.pattern.io import load_pattern
 
@@ -62,6 +65,43 @@ def test_space_files_round_trip(tmp_path, small_space):
     p = T.sample("skirt_2_panels", np.random.default_rng(5))
     assert back.coverage(p).to_dict() == small_space.coverage(p).to_dict()
     assert json.loads((tmp_path / "coverage.json").read_text())["v2"]["score_limits"]
+
+
+def test_coefficient_ranges_round_trip_and_hold_the_training_designs(tmp_path, small_space):
+    rng = np.random.default_rng(0)  # the designs small_space was fitted on
+    pats = [T.sample(t, rng) for t in ("tee", "skirt_2_panels") for _ in range(40)]
+    assert set(small_space.coeff_ranges) == {"shirt", "sleeves", "skirt_2"}
+    small_space.encoder.save(tmp_path / "encoder_v2.npz")
+    save_limits([small_space], tmp_path)
+    back = load_space("v2", tmp_path)
+    assert set(back.coeff_ranges) == set(small_space.coeff_ranges)
+    for g, r in small_space.coeff_ranges.items():
+        stored = back.coeff_ranges[g]
+        assert stored.shape == (2, small_space.encoder.h)
+        assert (stored[0] <= r[0]).all() and (stored[1] >= r[1]).all()  # rounded outwards
+        np.testing.assert_allclose(stored, r, atol=1e-4)
+    lim = gamma_limits(back.encoder, back)
+    assert all(lim.apply(back.encoder.encode(p))[1] == {} for p in pats)
+    sl = back.encoder.group_slice("skirt_2")
+    assert lim.hi[sl][0] == np.float32(back.coeff_ranges["skirt_2"][1][0] + RANGE_MARGIN)
+    # A damaged range is the file's error, not a silent unlimited decoder.
+    bad = tmp_path / "bad"  # another folder: past load_space's cache
+    bad.mkdir()
+    small_space.encoder.save(bad / "encoder_v2.npz")
+    data = json.loads((tmp_path / "coverage.json").read_text())
+    data["v2"]["coeff_ranges"]["shirt"] = {"lo": [1.0] * 12, "hi": [0.0] * 12}
+    (bad / "coverage.json").write_text(json.dumps(data))
+    with pytest.raises(ModelFileError, match="bad coefficient range"):
+        load_space("v2", bad)
+
+
+def test_shipped_spaces_hold_coefficient_ranges():
+    for name in ("v1", "v2"):
+        sp = load_space(name)
+        assert set(sp.coeff_ranges) == set(sp.encoder.fitted_groups), name
+        for g, r in sp.coeff_ranges.items():
+            zero = ~sp.encoder.pca[g].components.any(axis=1)  # components left out
+            assert (r[:, zero] == 0).all() and (r[0] < r[1])[~zero].all(), (name, g)
 
 
 def test_shipped_spaces_cover_their_own_designs():

@@ -3,6 +3,7 @@ and `nsm export` saying that it is physics. One small, coarse pattern keeps it q
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -12,6 +13,7 @@ from nsm_core import templates
 from nsm_core.body import body_landmarks
 from nsm_core.drape import DrapeCancelled
 from nsm_core.physics_path import (
+    MAX_CUT_IN_SHARE,
     PhysicsMeshResult,
     garment_mesh,
     pattern_digest,
@@ -95,6 +97,61 @@ def test_plausibility_flags_exploded_and_misplaced_meshes():
     spiky = body_like.copy()
     spiky.vertices[0] += [0, 0, 60.0]
     assert plausibility(spiky).edge_ratio > 8 and not plausibility(spiky).shape_ok
+
+
+def test_plausibility_flags_faces_cutting_into_the_body():
+    """Every vertex outside the body (as the safety net leaves them) but faces across it: a
+    panel sunk into the body, which the vertex share cannot see."""
+    import trimesh
+
+    from nsm_core.body import body_signed_distance, load_body
+
+    body = load_body("collision")
+    shell = trimesh.Trimesh(body.vertices + 1.5 * body.vertex_normals, body.faces, process=False)
+    ok = plausibility(shell)
+    assert ok.cut_in < MAX_CUT_IN_SHARE / 4 and ok.shape_ok, ok.describe()
+    chest = body_landmarks()["chest"]["height"]
+    z = float(body.vertices[np.abs(body.vertices[:, 1] - chest) < 2, 2].mean())
+    # Thin triangles across the torso from one side of it to the other.
+    n = int(len(shell.faces) * 2 * MAX_CUT_IN_SHARE) + 1
+    y = chest + np.linspace(-5.0, 5.0, n)  # below the armpits: the corners are in the air
+    tri = np.stack([np.c_[np.full(n, -40.0), y, np.full(n, z)],
+                    np.c_[np.full(n, -40.0), y + 0.6, np.full(n, z)],
+                    np.c_[np.full(n, 60.0), y + 0.3, np.full(n, z)]], axis=1)  # centroid x -6.7
+    assert (body_signed_distance(tri.reshape(-1, 3)) > 0).all()  # corners outside
+    cut = trimesh.util.concatenate([shell, trimesh.Trimesh(tri.reshape(-1, 3),
+                                                           np.arange(3 * n).reshape(-1, 3))])
+    bad = plausibility(cut)
+    assert bad.inside <= ok.inside and bad.cut_in > MAX_CUT_IN_SHARE
+    # (These faces are also long; the cut-in share alone rejects the mesh.)
+    assert not dataclasses.replace(bad, edge_ratio=ok.edge_ratio).shape_ok
+    assert "cut into it" in bad.describe()
+
+
+def test_garmentcode_shirt_sinks_into_the_body_only_with_unlimited_gamma(monkeypatch):
+    """shirt_mean's sleeve residue whitens to ~200: with γ as it is, D sinks the back into
+    the body (found by the face criterion); limited, it is the live model's garment."""
+    from nsm_core.pattern.io import load_pattern
+    from nsm_core.pipeline import MODEL_DIR, GarmentModel
+
+    from ..plugins.reference import require_reference
+
+    if not (MODEL_DIR / "model.pt").exists():
+        pytest.skip("no shipped model")
+    p = load_pattern(require_reference("garmentcode", "shirt_mean.json"))
+    live = GarmentModel.from_assets()
+    raw = GarmentModel(live.decoder, live.encoder, live.frames, space=live.space, limit=False)
+    sunk = plausibility(raw.mesh(p).readout.mesh)
+    assert sunk.cut_in > MAX_CUT_IN_SHARE and not sunk.shape_ok, sunk.describe()
+    import nsm_core.physics_path as pp
+
+    def no_drape(*_a, **_k):
+        raise AssertionError("shirt_mean went to physics")
+
+    monkeypatch.setattr(pp, "physics_mesh", no_drape)
+    got = garment_mesh(p, live)
+    assert not isinstance(got, PhysicsMeshResult) and got.limited.get("sleeves")
+    assert plausibility(got.readout.mesh).shape_ok
 
 
 def test_export_says_it_is_physics(tmp_path, capsys, monkeypatch):

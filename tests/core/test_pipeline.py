@@ -103,3 +103,57 @@ def test_missing_assets_raise_model_file_error(tmp_path, monkeypatch):
     with pytest.raises(ModelFileError) as info:
         GarmentModel.from_assets()
     assert str(tmp_path) in str(info.value)
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    """The shipped model with its v1 limits, and the same model handing D γ as it is."""
+    if not (pipeline.MODEL_DIR / "model.pt").exists():
+        pytest.skip("no shipped model in assets/model")
+    m = GarmentModel.from_assets()
+    assert m.space is not None and m.space.coeff_ranges  # coverage.json holds the ranges
+    return m, GarmentModel(m.decoder, m.encoder, m.frames, space=m.space, limit=False)
+
+
+def test_in_range_meshes_are_unchanged_by_the_gamma_limit(shipped):
+    limited, unlimited = shipped
+    for t in templates.GARMENT_TYPES:
+        p = templates.default_pattern(t)
+        a, b = limited.mesh(p), unlimited.mesh(p)
+        assert a.limited == {} and a.in_range, (t, a.range_reason)
+        np.testing.assert_array_equal(a.readout.mesh.vertices, b.readout.mesh.vertices, t)
+        np.testing.assert_array_equal(a.gamma, b.gamma)
+
+
+def test_a_far_off_coefficient_is_limited_and_decodes_plausibly(shipped):
+    from nsm_core.physics_path import plausibility
+
+    limited, unlimited = shipped
+    gamma = limited.encode(templates.default_pattern("tee"))
+    # The sleeves' last component (std ~0.01 cm): 300 whitened is ~3 cm of shape, the size
+    # of GarmentCode's sleeve residue.
+    gamma[limited.encoder.group_slice("sleeves")][7] = 300.0
+    r = limited.mesh(gamma)
+    assert r.limited == {"sleeves": 1} and not r.in_range
+    assert "sleeves: " in r.range_reason
+    assert "shape limited to the training range on 1 component" in r.range_reason
+    assert r.coverage is not None and r.coverage.groups["sleeves"].limited == 1
+    assert r.gamma[limited.encoder.group_slice("sleeves")][7] == 300.0  # the raw γ is kept
+    assert plausibility(r.readout.mesh).shape_ok, plausibility(r.readout.mesh).describe()
+    # ... which the same γ handed to D as it is is not: the limit is what makes it plausible.
+    assert not plausibility(unlimited.mesh(gamma).readout.mesh).shape_ok
+
+
+def test_a_model_without_stored_ranges_limits_to_the_fixed_bound(model):
+    from nsm_core.encoding.coverage import FALLBACK_BOUND
+
+    assert model.space is None  # the untrained test model ships no coverage limits
+    gamma = model.encode(templates.default_pattern("skirt_2_panels"))
+    sl = model.encoder.group_slice("skirt_2")
+    gamma[sl][:2] = [40.0, -40.0]
+    r = model.mesh(gamma)
+    assert r.limited == {"skirt_2": 2} and not r.in_range
+    words = f"±{FALLBACK_BOUND:g} training std"
+    assert r.range_reason == f"skirt_2: shape limited to {words} on 2 components"
+    fed, n = model.limit_gamma(gamma)
+    assert n == r.limited and fed[sl][0] == FALLBACK_BOUND and fed[sl][1] == -FALLBACK_BOUND
