@@ -50,7 +50,8 @@ SPACE_FILES = {"v1": "encoder.npz", "v2": "encoder_v2.npz"}
 RANGE_MARGIN = 1.0
 # Whitened units: the limit of every coefficient where a space stores no training ranges
 # (files written before them, or a model with no coverage limits at all). Whitened
-# coefficients are ~N(0, 1) on the training set and the shipped ranges reach 2.4-9.1.
+# coefficients are ~N(0, 1) on the training set; the shipped ranges' larger end is 3.2
+# (v1) / 3.8 (v2) at the median component, 9.5 / 5.7 at the 90th percentile.
 FALLBACK_BOUND = 5.0
 
 
