@@ -23,6 +23,7 @@ millisecond per live mesh.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -58,6 +59,21 @@ class SafetyReport:
         return dict(self.__dict__)
 
 
+@dataclass(frozen=True)
+class _Band:
+    """The grid cells with a corner below some distance: `row` (nx·ny·nz,) int32 of each
+    cell in the tables (−1: not in the band); `tables`, four (K, 8) float64: the cells'
+    eight corner distances, then each component of their central-difference gradients (so
+    a point reads contiguous rows); `nodes` (K, 8) int32 the corners' ids among the
+    band's `n_nodes` grid nodes; `low` (K,) each cell's smallest corner."""
+
+    row: np.ndarray
+    tables: list[np.ndarray]
+    nodes: np.ndarray
+    n_nodes: int
+    low: np.ndarray  # (K,) float32 each cell's smallest corner, cm
+
+
 class GridField:
     """Fast trilinear read-back of an `SDFGrid` (the same values) with its analytic gradient,
     and `near`: the distance and a smooth outward direction of the points close to the
@@ -82,7 +98,7 @@ class GridField:
         # the largest change between neighbouring samples per cm: 1 for a true distance
         self.lipschitz = max(float(np.abs(np.diff(values, axis=k)).max(initial=0.0))
                              for k in range(3)) / self.spacing
-        self._bands: dict[float, tuple[np.ndarray, list[np.ndarray]]] = {}
+        self._bands: dict[float, _Band] = {}
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         """Signed distance (N,) float64 cm at points (N, 3) cm (as `SDFGrid.__call__`)."""
@@ -98,26 +114,26 @@ class GridField:
         beyond = np.sqrt(np.einsum("ij,ij->i", off, off)) if off.any() else np.zeros(len(p))
         return i0 @ self._strides, g - i0, beyond
 
-    def _band(self, distance: float) -> tuple[np.ndarray, list[np.ndarray]]:
-        """(row (nx·ny·nz,) int32 of each cell in the band's tables, −1 for a cell whose
-        corners are all ≥ `distance`; four tables (K, 8) float64 of the band's cells: the
-        eight corner distances, then each component of their central-difference
-        gradients — so a point reads contiguous rows), built once per distance."""
+    def _band(self, distance: float) -> _Band:
+        """The cells with a corner below `distance` cm (built once per distance)."""
         band = self._bands.get(distance)
         if band is None:
             v = self._values
             nx, ny, nz = v.shape
             low = np.minimum.reduce([v[dx:nx - 1 + dx, dy:ny - 1 + dy, dz:nz - 1 + dz]
                                      for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)])
-            inside = np.zeros(v.shape, dtype=bool)
-            inside[:-1, :-1, :-1] = low < distance
-            cells = np.nonzero(inside.ravel())[0]
+            lowest = np.full(v.shape, np.inf, dtype=np.float32)  # by lower corner
+            lowest[:-1, :-1, :-1] = low
+            cells = np.nonzero(lowest.ravel() < distance)[0]
             row = np.full(v.size, -1, dtype=np.int32)
             row[cells] = np.arange(len(cells), dtype=np.int32)
             corners = cells[:, None] + self._corners
-            tables = [np.ascontiguousarray(x.ravel()[corners], dtype=np.float64)
+            tables = [np.ascontiguousarray(x.ravel()[corners], dtype=np.float32)
                       for x in [v, *np.gradient(v, self.spacing)]]
-            band = self._bands[distance] = (row, tables)
+            node_ids, nodes = np.unique(corners, return_inverse=True)
+            band = self._bands[distance] = _Band(row, tables, nodes.reshape(-1, 8)
+                                                 .astype(np.int32), len(node_ids),
+                                                 lowest.ravel()[cells])
         return band
 
     def near(self, points: np.ndarray, distance: float
@@ -133,30 +149,55 @@ class GridField:
         gradient of the trilinear field jumps (a patch straddling a cell face would be
         pushed two ways and fold).
         """
-        row, tables = self._band(distance)
+        return self._near(points, distance)
+
+    def _near(self, points: np.ndarray, distance: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`near`: `_locate` in `_band(distance)` then `_read`."""
+        band = self._band(distance)
+        idx, cell, t, beyond = self._locate(points, band)
+        d, g, _ = self._read(band, cell, t)
+        return idx, d + beyond, g
+
+    def _locate(self, points: np.ndarray, band: _Band
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(indices (M,) of the finite points (N, 3) cm in a cell of `band`, that cell (M,)
+        (its row in the band), their positions in it (M, 3) in [0, 1], their distance
+        beyond the grid box (M,) cm)."""
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         if not np.isfinite(p).all():
             keep = np.nonzero(np.isfinite(p).all(axis=1))[0]
-            sub, d, g = self.near(p[keep], distance)
-            return keep[sub], d, g
-        c = np.clip(p, self.origin, self._upper)
+            sub, cell, t, beyond = self._locate(p[keep], band)
+            return keep[sub], cell, t, beyond
+        c = np.minimum(np.maximum(p, self.origin), self._upper)  # np.clip's wrapper costs
         q = (c - self.origin) / self.spacing
         i0 = np.minimum(q.astype(np.int64), self._shape - 2)
-        r = row[i0 @ self._strides]
-        idx = np.nonzero(r >= 0)[0]
-        r = r[idx]
-        t = q - i0
-        w = _trilinear_weights(t[idx, 0], t[idx, 1], t[idx, 2])
-        # per channel a contiguous (M, 8) read and a row dot: broadcasting over the corner
-        # axis of an (M, 4, 8) block costs ~3× as much (numpy's inner loops would be 4 long)
-        d, gx, gy, gz = [np.einsum("mk,mk->m", np.take(tab, r, axis=0), w) for tab in tables]
+        cell = band.row[i0 @ self._strides]
+        idx = np.nonzero(cell >= 0)[0]
         off = p - c
-        if off.any():
-            d += np.sqrt(np.einsum("ij,ij->i", off[idx], off[idx]))
-        norm = np.maximum(np.sqrt(gx * gx + gy * gy + gz * gz), 1e-12)
-        g = np.stack([gx / norm, gy / norm, gz / norm], axis=1)
-        g[norm < 1e-6] = (0.0, 1.0, 0.0)  # flat: as `_unit`
-        return idx, d, g
+        beyond = (np.sqrt(np.einsum("ij,ij->i", off[idx], off[idx])) if off.any()
+                  else np.zeros(len(idx)))
+        return idx, cell[idx], (q - i0)[idx], beyond
+
+    @staticmethod
+    def _read_distance(band: _Band, cell: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """The distance (M,) cm of `_read` alone (a quarter of the reads)."""
+        w = _trilinear_weights(t.astype(np.float32))
+        return np.einsum("mk,mk->m", np.take(band.tables[0], cell, axis=0), w).astype(np.float64)
+
+    @staticmethod
+    def _read(band: _Band, cell: np.ndarray, t: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(trilinear distance (M,) cm inside the box, unit direction (M, 3), the corner
+        weights (M, 8)) at points in the band's cells `cell` (M,) at in-cell positions `t`
+        (M, 3)."""
+        w = _trilinear_weights(t.astype(np.float32))
+        # per channel a contiguous (M, 8) read and a row dot: broadcasting over the corner
+        # axis of an (M, 4, 8) block costs ~3× as much (numpy's inner loops would be 4
+        # long); float32, as the grid is (a few 1e-7 cm off float64 interpolation)
+        d, gx, gy, gz = [np.einsum("mk,mk->m", np.take(tab, cell, axis=0), w)
+                         for tab in band.tables]
+        return d.astype(np.float64), _unit(np.stack([gx, gy, gz], axis=1).astype(np.float64)), w
 
     def query(self, points: np.ndarray, gradient: bool = False
               ) -> tuple[np.ndarray, np.ndarray | None]:
@@ -186,11 +227,12 @@ class GridField:
         return d, g
 
 
-def _trilinear_weights(tx: np.ndarray, ty: np.ndarray, tz: np.ndarray) -> np.ndarray:
+def _trilinear_weights(t: np.ndarray) -> np.ndarray:
     """Weights (N, 8) of a cell's corners (x-major, as `GridField._corners`) at in-cell
-    positions (tx, ty, tz) (N,) each in [0, 1]."""
+    positions t (N, 3) in [0, 1]."""
+    tx, ty, tz = t[:, 0], t[:, 1], t[:, 2]
     ux, uy, uz = 1 - tx, 1 - ty, 1 - tz
-    w = np.empty((len(tx), 8))
+    w = np.empty((len(tx), 8), dtype=t.dtype)
     for k, wxy in enumerate((ux * uy, ux * ty, tx * uy, tx * ty)):
         w[:, 2 * k] = wxy * uz
         w[:, 2 * k + 1] = wxy * tz
@@ -228,9 +270,9 @@ def _query(sdf, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _unit(g: np.ndarray) -> np.ndarray:
     """Gradients (N, 3) as unit vectors; (0, 1, 0) where the field is flat."""
-    norm = np.linalg.norm(g, axis=1, keepdims=True)
-    out = g / np.maximum(norm, 1e-12)
-    out[norm[:, 0] < 1e-6] = (0.0, 1.0, 0.0)
+    norm = np.sqrt(np.einsum("ij,ij->i", g, g))  # a row dot: ~3× np.linalg.norm(axis=1)
+    out = g / np.maximum(norm, 1e-12)[:, None]
+    out[norm < 1e-6] = (0.0, 1.0, 0.0)
     return out
 
 
@@ -314,13 +356,17 @@ def push_clear(vertices: np.ndarray, clearance: float = CLEARANCE_CM, sdf=None,
                band: float = BAND_CM, report: SafetyReport | None = None) -> np.ndarray:
     """Vertices (V, 3) cm moved so that every one is ≥ `clearance` cm outside the body.
 
-    Each vertex within `clearance + band` of the body moves along the outward direction to
-    the distance `remap_distance` gives it: a smooth function of where the vertex is, so a
-    pushed patch and the vertices around it move together, the push fading to nothing at
-    the band's edge. Vertices that coincide (a closed seam) move alike. What the first
-    step leaves short steps again along the gradient. `sdf`: a `GridField` (its smooth
-    `near` direction; only vertices in cells near the body are looked at) or any callable
-    points (N, 3) cm → (N,) cm, negative inside (default the body's grid).
+    Each vertex within `clearance + band` of the body needs to move out to the distance
+    `remap_distance` gives it: a smooth function of where the vertex is, so a pushed patch
+    and the vertices around it move together, fading to nothing at the band's edge. With
+    a `GridField` (the default: the body's grid) the moves are then shared in space: each
+    grid node takes the largest move of the vertices in the cells around it and every
+    vertex the trilinear blend of its cell's nodes (never less than its own), along the
+    field's smooth `near` direction — so layers of cloth that lie close together (a fold,
+    the two sides of a seam) move as one instead of being squeezed into each other. What
+    the first step leaves short steps again along the gradient, which makes the rule
+    exact. `sdf` may also be any callable points (N, 3) cm → (N,) cm, negative inside
+    (then each vertex moves by its own need along central differences).
     """
     sdf = body_field() if sdf is None else sdf
     v = np.array(vertices, dtype=np.float64)
@@ -328,34 +374,59 @@ def push_clear(vertices: np.ndarray, clearance: float = CLEARANCE_CM, sdf=None,
     top = clearance + band
     grid = isinstance(sdf, GridField)
     if grid:
-        idx, d, g = sdf.near(v, top)
+        # The band's cells and those that share a node with them (their corners are at
+        # most a cell diagonal, × the grid's Lipschitz bound, above the band's): the
+        # first are read, the second only where a shared node moves.
+        cells = sdf._band(top + math.sqrt(3.0) * sdf.spacing * max(sdf.lipschitz, 1.0))
+        idx, cell, t, beyond = sdf._locate(v, cells)
+        core = cells.low[cell] < top
+        ring = np.nonzero(~core)[0]
+        core = np.nonzero(core)[0]
+        d, g, w = sdf._read(cells, cell[core], t[core])
+        d += beyond[core]
     else:
         idx, d = np.arange(len(v)), sdf(v)
     rep.inside_before = int((d < 0).sum())
     rep.close_before = int((d < clearance).sum())
     if rep.close_before == 0:
         return v
-    keep = np.nonzero(d < top)[0]
-    idx, d = idx[keep], d[keep]
+    need = remap_distance(d, clearance, band) - d  # 0 beyond the band
+    if grid:
+        at_node = np.zeros(cells.n_nodes)
+        nodes = cells.nodes[cell[core]]  # (M, 8)
+        pushed = need > 0
+        np.maximum.at(at_node, nodes[pushed].ravel(), np.repeat(need[pushed], 8))
+        ring_nodes = cells.nodes[cell[ring]]
+        touched = at_node[ring_nodes] @ np.ones(8) > 0  # a matrix product: ~5× any(axis=1)
+        ring, ring_nodes = ring[touched], ring_nodes[touched]
+        if len(ring):
+            dr, gr, wr = sdf._read(cells, cell[ring], t[ring])
+            d, g = np.concatenate([d, dr + beyond[ring]]), np.concatenate([g, gr])
+            core, w = np.concatenate([core, ring]), np.concatenate([w, wr])
+            nodes = np.concatenate([nodes, ring_nodes])
+        idx = idx[core]
+        step = np.einsum("mk,mk->m", at_node[nodes].astype(np.float32), w).astype(np.float64)
+    else:
+        step = need
+    moving = np.nonzero(step > 0)[0]
+    idx, d, step = idx[moving], d[moving], step[moving]
     start = v[idx]
-    g = g[keep] if grid else _query(sdf, start)[1]
-    step = remap_distance(d, clearance, band) - d
+    g = g[moving] if grid else _query(sdf, start)[1]
     p = start + step[:, None] * g
     # The direction is only locally right (a curved patch, where two body parts meet at
     # the armpit or crotch): step again along the gradient, aiming a little further each
-    # time, which makes the rule exact. A vertex that cannot have landed short is not
-    # looked at again: a grid whose neighbouring samples differ by at most L × their
-    # spacing has a trilinear field that changes by at most L × the L1 length of a move
-    # (and a true distance by at most its length).
+    # time. A vertex that cannot have landed short is not looked at again: a grid whose
+    # neighbouring samples differ by at most L × their spacing has a trilinear field that
+    # changes by at most L × the L1 length of a move (a true distance by its length).
     lip = sdf.lipschitz if grid else 1.0
     sub = np.nonzero(d - lip * step * np.abs(g).sum(axis=1) < clearance + 1e-6)[0]
-    if grid:  # the rest are ≥ top
-        hit, dn, _ = sdf.near(p[sub], top)
-        sub, d = sub[hit], dn
+    if grid:  # (a point outside the cells read is ≥ top)
+        hit, cell, t, beyond = sdf._locate(p[sub], cells)
+        sub, d = sub[hit], sdf._read_distance(cells, cell, t) + beyond
     else:
         d = sdf(p[sub])
     for k in range(12):
-        short = d < clearance
+        short = d < clearance + (1e-5 if k == 0 and grid else 0.0)  # the float32 read
         if not short.any():
             break
         sub = sub[short]
@@ -363,7 +434,8 @@ def push_clear(vertices: np.ndarray, clearance: float = CLEARANCE_CM, sdf=None,
         p[sub] += np.maximum(clearance + AIM_MARGIN_CM * (k + 2) - dd, 0.0)[:, None] * gg
         d = sdf(p[sub])
     v[idx] = p
-    delta = np.linalg.norm(p - start, axis=1)
+    delta = p - start
+    delta = np.sqrt(np.einsum("ij,ij->i", delta, delta))
     rep.pushed = int((delta > 1e-9).sum())
     rep.max_push_cm = float(delta.max()) if len(delta) else 0.0
     return v

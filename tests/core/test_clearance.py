@@ -70,8 +70,12 @@ def test_a_plane_through_a_sphere_comes_out_outside_it_smoothly(sdf_kind):
     assert crease > 25.0
     assert smooth < 0.6 * crease, (smooth, crease)
     assert (pushed.face_normals[:, 2] > 0.3).all()  # no face turned over
-    # Far from the sphere nothing moves; and what moved, moved outwards.
-    far = _sphere_distance(before) > CLEARANCE_CM + clearance.BAND_CM + 0.1
+    # Far from the sphere nothing moves (on a grid the moves are shared through its nodes:
+    # up to a cell diagonal beyond the band); and what moved, moved outwards.
+    reach = CLEARANCE_CM + clearance.BAND_CM + (np.sqrt(3) * sdf.spacing if sdf_kind == "grid"
+                                                 else 0.0)
+    far = _sphere_distance(before) > reach + 0.1
+    assert far.sum() > 1000
     np.testing.assert_array_equal(out[far], before[far])
     assert (d >= _sphere_distance(before) - 1e-9).all()
 
