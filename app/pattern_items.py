@@ -56,6 +56,10 @@ class TagItem(QGraphicsItem):
                  bg_alpha: int = 220, bold: bool = False, parent=None):
         super().__init__(parent)
         self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemIgnoresTransformations)
+        # Painted once into a pixmap, reused as the item moves: a drag repaints the tags
+        # and handles of the moved panel on each step, and each Python paint() holds
+        # the GIL that the model's job thread needs.
+        self.setCacheMode(QGraphicsItem.CacheMode.DeviceCoordinateCache)
         self.setAcceptedMouseButtons(Qt.MouseButton.NoButton)
         self._font = QFont()
         self._font.setPointSizeF(8.5)
@@ -102,6 +106,7 @@ class HandleItem(QGraphicsRectItem):
         super().__init__(-s / 2, -s / 2, s, s)
         self.key = key
         self.setFlag(QGraphicsItem.GraphicsItemFlag.ItemIgnoresTransformations)
+        self.setCacheMode(QGraphicsItem.CacheMode.DeviceCoordinateCache)  # as TagItem
         self.setAcceptHoverEvents(True)
         self.setCursor(Qt.CursorShape.SizeAllCursor)
         self._fill = QColor("#ffffff") if not key.is_control else qcolor(color)
