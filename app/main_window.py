@@ -49,7 +49,7 @@ class MainWindow(QMainWindow):
     enables the
     dialogs that block (save-changes and recovery questions).
     Signals: mesh_ready(kind) after each mesh reaches the viewport, model_ready(ok),
-    import_finished(ok).
+    import_finished(ok). `shows.pending()`: a finished mesh waits for its turn on screen.
     """
 
     mesh_ready = Signal(str)
@@ -81,15 +81,15 @@ class MainWindow(QMainWindow):
         self._build_menus()
         # Meshes reach the view one per event-loop turn, the newest of each kind
         # (qtpost.Coalesce).
-        self._shows = Coalesce(self._show_result, self, key=lambda r: r.kind)
-        s.mesh_changed.connect(self._shows.offer)
+        self.shows = Coalesce(self._show_result, self, key=lambda r: r.kind)
+        s.mesh_changed.connect(self.shows.offer)
         s.message.connect(lambda text, ms: self.statusBar().showMessage(text, ms))
         s.model_changed.connect(self._on_model)
         s.import_finished.connect(self._on_import)
         s.doc.path_changed.connect(self._update_title)
         s.doc.undo_stack.changed.connect(self._on_stack)
         s.doc.pattern_changed.connect(self._on_doc_changed)
-        self.viewport.busy = lambda: not s.jobs.is_idle()
+        self.viewport.busy = lambda: not s.jobs.is_idle() or self.shows.pending()
         self._on_stack()
         self.docks.refresh()
         s.report_unsupported()
@@ -379,7 +379,7 @@ class MainWindow(QMainWindow):
         self.files.autosaver.stop()
         self.files.autosaver.discard()
         self.physics.pause_timer.stop()
-        self._shows.discard()
+        self.shows.discard()
         self.session.close()
         self.pattern_view.close_view()
         self.viewport.close_viewer()

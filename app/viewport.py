@@ -1,4 +1,6 @@
-"""The 3D viewport: one embedded pyvistaqt QtInteractor with the body and the garment.
+"""The 3D viewport: one embedded pyvista plotter with the body and the garment — in a
+native X11 window where Qt runs on X11 (`vtk_native.NativePlotter`), else pyvistaqt's
+QOpenGLWidget (`QtInteractor`).
 
 The garment PolyData is created once; each new mesh replaces its points, faces and
 colours in place (`copy_from`), so the actor, its properties and the camera stay put.

@@ -90,6 +90,11 @@ def run_loop(app, seconds: float, step=None, every_ms: int = MOVE_MS) -> None:
     timer.stop()
 
 
+def settled(window) -> bool:
+    """No model job pending or running, and no finished mesh waiting for the screen."""
+    return window.worker.is_idle() and not window.shows.pending()
+
+
 def wait_for(app, cond, timeout: float = 60.0) -> bool:
     """Process events until `cond()` or the timeout."""
     t0 = time.perf_counter()
@@ -145,7 +150,7 @@ def continuous_drag(app, window, beat: Heartbeat, seconds: float) -> dict:
     stall = beat.stall_max_ms()
     lat = list(window.edit_to_pixels_ms)
     during = [s for s in shown if t0 <= s <= t1]
-    wait_for(app, window.worker.is_idle)
+    wait_for(app, lambda: settled(window))
     return {"updates": len(during), "updates_per_s": len(during) / (t1 - t0),
             "stall_max_ms": stall, "edit_to_pixels_ms": lat,
             "show_ms": window.viewport.last_show_ms, "undo_steps": window.doc.undo_stack.count(),
@@ -173,7 +178,7 @@ def rapid_drags(app, window, beat: Heartbeat, n: int = 20) -> dict:
         QTest.mouseRelease(vp, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, pos)
         run_loop(app, 0.06)
     stall = beat.stall_max_ms()
-    wait_for(app, window.worker.is_idle)
+    wait_for(app, lambda: settled(window))
     run_loop(app, 0.1)
     final = window.session.model.mesh(window.doc.encodable).readout.mesh.vertices
     return {"drags": n, "updates": len(shown), "stall_max_ms": stall,
@@ -224,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     window = MainWindow(interactive=False)
     window.resize(1600, 960)
     window.show()
-    wait_for(app, lambda: window.model_state != "loading" and window.worker.is_idle(), 120)
+    wait_for(app, lambda: window.model_state != "loading" and settled(window), 120)
     if window.model_state != "ready":
         print(f"the model is not available: {window.last_message}", file=sys.stderr)
         return 1
@@ -240,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
             window.doc.load(templates.default_pattern(name))
         else:
             window.open_file(path)
-        wait_for(app, lambda: window.worker.is_idle() and window.current_kind == "nsm")
+        wait_for(app, lambda: settled(window) and window.current_kind == "nsm")
         window.pattern_view.fit()
         run_loop(app, 0.3)
         per[name] = continuous_drag(app, window, beat, args.seconds)
