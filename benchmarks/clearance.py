@@ -39,6 +39,14 @@ def _cpu_ms(fn, repeats: int) -> float:
     return float(np.median(ts) * 1e3)
 
 
+def _edge_keys(mesh, edges: np.ndarray) -> set:
+    """Welded edges (C, 2) as pairs of mesh vertex indices (the first of each welded
+    vertex, as `metrics.welded` numbers them), comparable between meshes of the same
+    faces."""
+    _, first = np.unique(np.round(np.asarray(mesh.vertices), 6), axis=0, return_index=True)
+    return {tuple(sorted(p)) for p in first[edges].tolist()}
+
+
 def _panel_edges(ro) -> np.ndarray:
     f = np.asarray(ro.mesh.faces)
     e = np.unique(np.sort(f[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1), axis=0)
@@ -66,6 +74,7 @@ def run(limit: int, types: list[str] | None, repeats: int, crossings: bool) -> d
         raw = readout(g.pattern, maps, masks, model.frames, safety=False)
         safe = readout(g.pattern, maps, masks, model.frames)
         row = {"id": rec.id, "type": rec.type, "vertices": len(safe.mesh.vertices)}
+        crossing: dict[str, set] = {}
         for name, ro in (("raw", raw), ("safe", safe)):
             m = ro.mesh
             row[name] = {"chamfer": metrics.chamfer(m, gt), "p2s": metrics.point_to_surface(m, gt),
@@ -73,12 +82,18 @@ def run(limit: int, types: list[str] | None, repeats: int, crossings: bool) -> d
                          "min_distance": float(clearance.clearance_of(m.vertices).min()),
                          "max_edge_ratio": metrics.max_edge_ratio(m)}
             if crossings:
-                row[name]["self_crossing"] = metrics.self_crossing_edges(m)
+                _, edges = metrics.crossing_edges(m)
+                row[name]["self_crossing"] = len(edges)
+                crossing[name] = _edge_keys(m, edges)
+        if crossings:  # edges that cross only after the net (the count can hide some)
+            row["crossing_new"] = len(crossing["safe"] - crossing["raw"])
         v = np.asarray(raw.mesh.vertices)
         pe = _panel_edges(raw)
         row["push_ms"] = _cpu_ms(lambda v=v: clearance.push_clear(v), repeats)
-        row["net_ms"] = _cpu_ms(lambda v=v, raw=raw, pe=pe: clearance.safety_net(
-            v, raw.mesh.faces, raw.uv, pe, raw.seam_pairs), repeats)
+        # the readout hands the net its edges' pattern lengths (memoised per panel)
+        rest = np.linalg.norm(raw.uv[pe[:, 0]] - raw.uv[pe[:, 1]], axis=1)
+        row["net_ms"] = _cpu_ms(lambda v=v, raw=raw, pe=pe, rest=rest: clearance.safety_net(
+            v, raw.mesh.faces, raw.uv, pe, raw.seam_pairs, rest=rest), repeats)
         row["drape_inside"] = metrics.inside_share(gt)
         rows.append(row)
         print(f"{rec.type:24s} {rec.id:>12s} Chamfer {row['raw']['chamfer']:.3f} → "
@@ -97,9 +112,14 @@ def run(limit: int, types: list[str] | None, repeats: int, crossings: bool) -> d
         added = [r["safe"]["self_crossing"] - r["raw"]["self_crossing"] for r in rows]
         summary["crossing_added_garments"] = int(sum(a > 0 for a in added))
         summary["crossing_added_max"] = int(max(added))
+        summary["crossing_new_edges"] = int(sum(r["crossing_new"] for r in rows))
+        summary["crossing_new_garments"] = int(sum(r["crossing_new"] > 0 for r in rows))
     summary["push_ms_median"] = float(np.median([r["push_ms"] for r in rows])) if rows else None
     summary["push_ms_max"] = float(max((r["push_ms"] for r in rows), default=0))
+    summary["chamfer_worse_max"] = float(max((r["safe"]["chamfer"] - r["raw"]["chamfer"]
+                                              for r in rows), default=0))
     summary["net_ms_median"] = float(np.median([r["net_ms"] for r in rows])) if rows else None
+    summary["net_ms_max"] = float(max((r["net_ms"] for r in rows), default=0))
     summary["n"] = len(rows)
     return {"units": "cm, ms (CPU)", "summary": summary, "garments": rows}
 
@@ -121,12 +141,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{s['n']} test garments; mean over garments (cm), raw → with the safety net")
     for k in s["raw"]:
         print(f"  {k:<20s} {s['raw'][k]:8.4f} → {s['safe'][k]:8.4f}")
-    print(f"  Chamfer worse on {s['chamfer_worse']} garment(s)")
+    print(f"  Chamfer worse on {s['chamfer_worse']} garment(s), by at most "
+          f"{s['chamfer_worse_max']:.4f} cm")
     if "crossing_added_max" in s:
         print(f"  self-crossing edges added by the net on {s['crossing_added_garments']} "
-              f"garment(s), at most {s['crossing_added_max']}")
+              f"garment(s), at most {s['crossing_added_max']}; edges crossing only after "
+              f"it: {s['crossing_new_edges']} on {s['crossing_new_garments']} garment(s)")
     print(f"  push_clear: median {s['push_ms_median']:.2f} ms, max {s['push_ms_max']:.2f} ms CPU "
-          f"per mesh; whole net median {s['net_ms_median']:.2f} ms")
+          f"per mesh; whole net median {s['net_ms_median']:.2f} ms, max {s['net_ms_max']:.2f} ms")
     return 0
 
 

@@ -95,6 +95,8 @@ class GridField:
         self._corners = np.array([dx * ny * nz + dy * nz + dz
                                   for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)])
         self._upper = self.origin + self.spacing * (self._shape - 1)
+        self._inner = self._upper - 1e-9 * self.spacing
+        self._strides_f = self._strides.astype(np.float64)
         # the largest change between neighbouring samples per cm: 1 for a true distance
         self.lipschitz = max(float(np.abs(np.diff(values, axis=k)).max(initial=0.0))
                              for k in range(3)) / self.spacing
@@ -169,12 +171,14 @@ class GridField:
             keep = np.nonzero(np.isfinite(p).all(axis=1))[0]
             sub, cell, t, beyond = self._locate(p[keep], band)
             return keep[sub], cell, t, beyond
-        c = np.minimum(np.maximum(p, self.origin), self._upper)  # np.clip's wrapper costs
+        # clipped a hair inside the last cell, so the floor is a valid lower corner (the
+        # value there differs by ~1e-9 cm); floats for the flat index: a BLAS product
+        c = np.minimum(np.maximum(p, self.origin), self._inner)  # np.clip's wrapper costs
         q = (c - self.origin) / self.spacing
-        i0 = np.minimum(q.astype(np.int64), self._shape - 2)
-        cell = band.row[i0 @ self._strides]
+        i0 = np.floor(q)
+        cell = band.row[(i0 @ self._strides_f).astype(np.int64)]
         idx = np.nonzero(cell >= 0)[0]
-        off = p - c
+        off = p - np.minimum(c, self._upper)
         beyond = (np.sqrt(np.einsum("ij,ij->i", off[idx], off[idx])) if off.any()
                   else np.zeros(len(idx)))
         return idx, cell[idx], (q - i0)[idx], beyond
