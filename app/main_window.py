@@ -72,7 +72,7 @@ class MainWindow(QMainWindow):
         self.session = s = EditorSession(pattern, path, self._post, model_factory, drape_fn,
                                          reconstructor_factory, physics_fn)
         self.doc = s.doc
-        self.edit_to_pixels_ms: list[float] = []  # per shown mesh: edit → frame (benchmarks)
+        self.frames: list[tuple[float, float]] = []  # per mesh: (edit, on screen) s, perf_counter
         self._build_ui()
         self.files = FilesController(self, autosave_ms)
         self.physics = PhysicsController(self)
@@ -243,7 +243,7 @@ class MainWindow(QMainWindow):
         self.viewport.show_mesh(result.readout, self.doc.pattern.panel_order)
         result.timings["show_ms"] = self.viewport.last_show_ms
         if result.submitted:
-            self.edit_to_pixels_ms.append((time.perf_counter() - result.submitted) * 1e3)
+            self.frames.append((result.submitted, time.perf_counter()))
         text, tip = describe(result)
         self.timing_label.setText(text)
         self.timing_label.setToolTip(tip)

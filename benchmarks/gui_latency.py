@@ -12,8 +12,8 @@ Under Xvfb (re-run through `xvfb-run` when there is no display), with the shippe
   first determinate progress, the stalls while it runs, and how long a cancel takes.
 
 A heartbeat QTimer ticks every 10 ms on the GUI thread; a stall is a gap between ticks
-beyond the interval. "Edit → pixels" runs from the mouse event whose edit asked for a
-mesh to the end of the render that shows it.
+beyond the interval. "Edit → pixels" runs from the mouse event whose position an edit
+applied to the end of the render that shows that edit's mesh.
 
     python benchmarks/gui_latency.py [--json] [--seconds 5] [--no-physics]
 
@@ -24,6 +24,7 @@ idle_stall_max_ms, edit_to_pixels_p50_ms; and per-garment and physics details.
 from __future__ import annotations
 
 import argparse
+import bisect
 import json
 import os
 import shutil
@@ -134,13 +135,16 @@ def continuous_drag(app, window, beat: Heartbeat, seconds: float) -> dict:
     window.mesh_ready.connect(lambda kind: shown.append(time.perf_counter()))
     window.session.mesh_changed.connect(
         lambda r: model_ms.append(r.timings.get("total_ms", 0.0)))
-    window.edit_to_pixels_ms.clear()
+    window.frames.clear()
     QTest.mousePress(vp, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, p0)
     beat.reset()
     t0 = time.perf_counter()
 
+    moves: list[float] = []
+
     def move(k: int) -> None:
         dx = 4.0 * px * np.sin(k * MOVE_MS / 1000.0 * np.pi)  # one sweep a second
+        moves.append(time.perf_counter())
         QTest.mouseMove(vp, p0 + QPoint(int(dx), 0))
 
     run_loop(app, seconds, move)
@@ -148,11 +152,17 @@ def continuous_drag(app, window, beat: Heartbeat, seconds: float) -> dict:
     QTest.mouseRelease(vp, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier,
                        p0 + QPoint(int(4.0 * px), 0))
     stall = beat.stall_max_ms()
-    lat = list(window.edit_to_pixels_ms)
+    # From the mouse event whose position the edit applied (the newest one before the
+    # edit: the view applies the latest position, at most every DRAG_EDIT_MS) to the end
+    # of the render that showed that edit's mesh.
+    lat = [(shown_at - moves[i]) * 1e3 for edit_at, shown_at in window.frames
+           if (i := bisect.bisect_right(moves, edit_at) - 1) >= 0]
+    from_edit = [(shown_at - edit_at) * 1e3 for edit_at, shown_at in window.frames
+                 if edit_at >= t0]
     during = [s for s in shown if t0 <= s <= t1]
     wait_for(app, lambda: settled(window))
     return {"updates": len(during), "updates_per_s": len(during) / (t1 - t0),
-            "stall_max_ms": stall, "edit_to_pixels_ms": lat,
+            "stall_max_ms": stall, "edit_to_pixels_ms": lat, "from_edit_ms": from_edit,
             "show_ms": window.viewport.last_show_ms, "undo_steps": window.doc.undo_stack.count(),
             "model_ms_p50": float(np.median(model_ms)) if model_ms else None}
 
@@ -259,6 +269,9 @@ def main(argv: list[str] | None = None) -> int:
         "idle_stall_max_ms": round(idle_stall, 1),
         "edit_to_pixels_p50_ms": round(float(np.median(lat)), 1) if lat else None,
         "edit_to_pixels_p90_ms": round(float(np.percentile(lat, 90)), 1) if lat else None,
+        # the part after the edit is applied (sessions 3–4 measured this one)
+        "edit_applied_to_pixels_p50_ms": round(float(np.median(
+            [x for r in per.values() for x in r["from_edit_ms"]] or [np.nan])), 1),
         "garments": {k: {"updates_per_s": round(r["updates_per_s"], 2),
                          "updates": r["updates"], "stall_max_ms": round(r["stall_max_ms"], 1),
                          "show_ms": round(r["show_ms"], 1), "undo_steps": r["undo_steps"],
