@@ -81,7 +81,7 @@ class MainWindow(QMainWindow):
         self._build_menus()
         # Meshes reach the view one per event-loop turn, the newest of each kind
         # (qtpost.Coalesce).
-        self.shows = Coalesce(self._show_result, self, key=lambda r: r.kind)
+        self.shows = Coalesce(self._show_result, self, key=lambda r: r.kind, first=True)
         s.mesh_changed.connect(self.shows.offer)
         s.message.connect(lambda text, ms: self.statusBar().showMessage(text, ms))
         s.model_changed.connect(self._on_model)

@@ -39,24 +39,32 @@ class TurnQueue(QObject):
 
     def __init__(self) -> None:
         super().__init__()
-        self._steps: dict[object, tuple[Callable[[], None], float]] = {}  # FIFO by offer
+        self._steps: dict[tuple, tuple[Callable[[], None], float]] = {}  # FIFO by offer
         self._timer = QTimer(self)
         self._timer.setSingleShot(True)
         self._timer.timeout.connect(self._run_one)
 
-    def put(self, key: object, step: Callable[[], None], not_before: float = 0.0) -> None:
+    def put(self, key: tuple, step: Callable[[], None], not_before: float = 0.0,
+            first: bool = False) -> None:
         """Run `step()` on a later turn, not before perf_counter() `not_before`; a step
-        already waiting under `key` is replaced (and goes to the back of the queue)."""
+        already waiting under `key` (group, name) is replaced and goes to the back of the
+        queue, or with `first` ahead of the other groups' steps (behind its own group's)."""
         self._steps.pop(key, None)
-        self._steps[key] = (step, not_before)
+        entry = (step, not_before)
+        if first:
+            own = {k: v for k, v in self._steps.items() if k[0] == key[0]}
+            rest = {k: v for k, v in self._steps.items() if k[0] != key[0]}
+            self._steps = {**own, key: entry, **rest}
+        else:
+            self._steps[key] = entry
         self._arm()
 
-    def take(self, key: object) -> Callable[[], None] | None:
+    def take(self, key: tuple) -> Callable[[], None] | None:
         """Remove and return the step waiting under `key` (None when none)."""
         entry = self._steps.pop(key, None)
         return entry[0] if entry is not None else None
 
-    def waiting(self, key: object) -> bool:
+    def waiting(self, key: tuple) -> bool:
         """True while a step waits under `key`."""
         return key in self._steps
 
@@ -90,12 +98,16 @@ class Coalesce(QObject):
     shared `TurnQueue`, at most every `min_interval_ms` (a drag's edits need not follow
     every mouse move: each costs ~10 ms of the GUI thread, and of the model job's GIL).
     With `key`, values coalesce per key (a physics drape does not replace a live preview
-    waiting to be shown) and run in the order of their last offer."""
+    waiting to be shown) and run in the order of their last offer; `first` puts them
+    before the other steps waiting (a finished mesh before a drag edit: its pixels are
+    what the user waits for)."""
 
     def __init__(self, fn: Callable[[Any], None], parent: QObject | None = None,
-                 min_interval_ms: int = 0, key: Callable[[Any], object] | None = None):
+                 min_interval_ms: int = 0, key: Callable[[Any], object] | None = None,
+                 first: bool = False):
         super().__init__(parent)
         self._fn = fn
+        self._first = first
         self._key = key or (lambda _v: None)
         self._min_s = min_interval_ms / 1e3
         self._values: dict[object, Any] = {}
@@ -107,7 +119,8 @@ class Coalesce(QObject):
         """Keep `value` (replacing one of its key not yet handed on), schedule the call."""
         k = self._key(value)
         self._values[k] = value
-        self._queue.put((id(self), k), lambda: self._call(k), self._last + self._min_s)
+        self._queue.put((id(self), k), lambda: self._call(k), self._last + self._min_s,
+                        self._first)
 
     def pending(self) -> bool:
         """True while a value waits for its call."""

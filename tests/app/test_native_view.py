@@ -149,3 +149,16 @@ def test_meshes_of_other_kinds_are_all_shown(make_window, qtbot):
     qtbot.waitUntil(lambda: len(shown) == 2, timeout=5000)
     settle(qtbot, w)
     assert shown == ["physics", "nsm"] and w.current_kind == "nsm"
+
+
+def test_finished_meshes_go_before_waiting_drag_edits(qapp):
+    calls: list[str] = []
+    edits = Coalesce(lambda v: calls.append(f"edit {v}"))
+    shows = Coalesce(lambda v: calls.append(f"show {v}"), key=lambda v: v[0], first=True)
+    edits.offer(1)
+    shows.offer("physics")
+    shows.offer("nsm")  # ahead of the edit, behind the other waiting show
+    deadline = time.perf_counter() + 2.0
+    while (edits.pending() or shows.pending()) and time.perf_counter() < deadline:
+        QCoreApplication.processEvents()
+    assert calls == ["show physics", "show nsm", "edit 1"]
