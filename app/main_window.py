@@ -187,8 +187,8 @@ class MainWindow(QMainWindow):
 
     def _on_model(self, state: str) -> None:
         ok = state == "ready"
-        self.model_label.setText("Garment model: ready" if ok else
-                                 "Garment model: not available")
+        self.shows.discard("rest")  # a flat layout not yet shown: the model's mesh follows
+        self.model_label.setText(f"Garment model: {'ready' if ok else 'not available'}")
         self.model_ready.emit(ok)
 
     def _on_import(self, ok: bool) -> None:

@@ -132,11 +132,11 @@ class Coalesce(QObject):
             if self._queue.take((id(self), k)) is not None:
                 self._call(k)
 
-    def discard(self) -> None:
-        """Forget the waiting values."""
-        for k in list(self._values):
+    def discard(self, *keys: object) -> None:
+        """Forget the waiting values (of `keys` only, when given)."""
+        for k in [k for k in self._values if not keys or k in keys]:
             self._queue.take((id(self), k))
-        self._values.clear()
+            del self._values[k]
 
     def _call(self, k: object) -> None:
         value = self._values.pop(k)

@@ -162,3 +162,15 @@ def test_finished_meshes_go_before_waiting_drag_edits(qapp):
     while (edits.pending() or shows.pending()) and time.perf_counter() < deadline:
         QCoreApplication.processEvents()
     assert calls == ["show physics", "show nsm", "edit 1"]
+
+
+def test_a_flat_layout_waiting_for_the_screen_is_dropped_once_the_model_is_ready(qapp):
+    calls: list[str] = []
+    shows = Coalesce(calls.append, key=lambda v: v, first=True)
+    shows.offer("rest")
+    shows.offer("nsm")
+    shows.discard("rest")  # what MainWindow does when the model's state arrives
+    deadline = time.perf_counter() + 2.0
+    while shows.pending() and time.perf_counter() < deadline:
+        QCoreApplication.processEvents()
+    assert calls == ["nsm"]
