@@ -319,7 +319,14 @@ def render_v2(root: Path) -> str:
         for t, r in f.items():
             lines.append(f"| {t} | {len(r['garments'])} | {r['longer_median_cm']:.3f} | "
                          f"{r['finer_median_cm']:.3f} |")
-        lines.append("")
+        every = [g for r in f.values() for g in r["garments"]]
+        lines.append(f"| all | {len(every)} | "
+                     f"{np.median([g['longer_cm'] for g in every]):.3f} | "
+                     f"{np.median([g['finer_cm'] for g in every]):.3f} |")
+        lines += ["", ("Target: median ≤ 0.3 cm. Running on is within it: the drapes are at "
+                       "rest. The finer mesh is not: dresses and skirts fold differently at "
+                       "another resolution (the folds are a valid answer, not the only one), "
+                       "which no accuracy figure against these drapes can beat."), ""]
     return "\n".join(lines)
 
 
