@@ -18,7 +18,10 @@ applied to the end of the render that shows that edit's mesh.
     python benchmarks/gui_latency.py [--json] [--seconds 5] [--no-physics]
 
 JSON keys (contract): drag_updates_per_s (the minimum over garments), drag_stall_max_ms,
-idle_stall_max_ms, edit_to_pixels_p50_ms; and per-garment and physics details.
+idle_stall_max_ms, edit_to_pixels_p50_ms; and per-garment and physics details (per
+garment: the model's mesh time in the app, p50, and — where the OS reports per-thread
+usage — the job thread's own CPU time and voluntary context switches per mesh: wall −
+CPU is time spent waiting, mostly for the GIL).
 """
 
 from __future__ import annotations
@@ -131,10 +134,16 @@ def continuous_drag(app, window, beat: Heartbeat, seconds: float) -> dict:
     _key, p0 = hem_corner(window)
     vp = window.pattern_view.viewport()
     px = window.pattern_view.transform().m11()
-    shown, model_ms = [], []
+    shown, model_ms, model_cpu, model_waits = [], [], [], []
     window.mesh_ready.connect(lambda kind: shown.append(time.perf_counter()))
-    window.session.mesh_changed.connect(
-        lambda r: model_ms.append(r.timings.get("total_ms", 0.0)))
+
+    def on_mesh(r) -> None:
+        model_ms.append(r.timings.get("total_ms", 0.0))
+        if r.job_cpu_ms is not None:
+            model_cpu.append(r.job_cpu_ms)
+            model_waits.append(r.job_waits)
+
+    window.session.mesh_changed.connect(on_mesh)
     window.frames.clear()
     QTest.mousePress(vp, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, p0)
     beat.reset()
@@ -164,7 +173,9 @@ def continuous_drag(app, window, beat: Heartbeat, seconds: float) -> dict:
     return {"updates": len(during), "updates_per_s": len(during) / (t1 - t0),
             "stall_max_ms": stall, "edit_to_pixels_ms": lat, "from_edit_ms": from_edit,
             "show_ms": window.viewport.last_show_ms, "undo_steps": window.doc.undo_stack.count(),
-            "model_ms_p50": float(np.median(model_ms)) if model_ms else None}
+            "model_ms_p50": float(np.median(model_ms)) if model_ms else None,
+            "model_cpu_ms_p50": float(np.median(model_cpu)) if model_cpu else None,
+            "model_waits_p50": float(np.median(model_waits)) if model_waits else None}
 
 
 def rapid_drags(app, window, beat: Heartbeat, n: int = 20) -> dict:
@@ -275,7 +286,11 @@ def main(argv: list[str] | None = None) -> int:
         "garments": {k: {"updates_per_s": round(r["updates_per_s"], 2),
                          "updates": r["updates"], "stall_max_ms": round(r["stall_max_ms"], 1),
                          "show_ms": round(r["show_ms"], 1), "undo_steps": r["undo_steps"],
-                         "model_ms_p50": r["model_ms_p50"] and round(r["model_ms_p50"], 1)}
+                         "model_ms_p50": r["model_ms_p50"] and round(r["model_ms_p50"], 1),
+                         # the job thread's own CPU time and voluntary switches per mesh
+                         "model_cpu_ms_p50": r["model_cpu_ms_p50"]
+                         and round(r["model_cpu_ms_p50"], 1),
+                         "model_waits_p50": r["model_waits_p50"]}
                      for k, r in per.items()},
         "rapid_drags": rapid,
         "physics": physics,
