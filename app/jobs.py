@@ -3,11 +3,9 @@
 Work is submitted on named channels ("mesh", "swap", "import", …), each submission with
 its own `done(result)` / `failed(exc)` callbacks. A channel holds at most one pending job:
 a newer submission replaces the older one that has not started, so a fast drag runs
-only the newest pattern (latest wins). A background job (the ghost outlines of a shown
-mesh) waits while any other job is pending, so it never delays the next mesh. Callbacks
-never run on the worker thread: they go through `post`, which hands them to the owner's
-thread (Qt: a queued signal, see `app/qtpost.py`; headless: `ManualPost`, drained by
-the test).
+only the newest pattern (latest wins). Callbacks never run on the worker thread: they
+go through `post`, which hands them to the owner's thread (Qt: a queued signal, see
+`app/qtpost.py`; headless: `ManualPost`, drained by the test).
 """
 
 from __future__ import annotations
@@ -33,7 +31,6 @@ class Job:
     done: Callable[[Any], None] | None
     failed: Callable[[Exception], None] | None
     submitted: float
-    background: bool = False  # runs only when no other job is pending
 
 
 class ManualPost:
@@ -79,14 +76,12 @@ class JobRunner:
 
     def submit(self, channel: str, fn: Callable[[], Any],
                done: Callable[[Any], None] | None = None,
-               failed: Callable[[Exception], None] | None = None,
-               background: bool = False) -> int:
-        """Queue `fn()` on `channel`, replacing a pending one there; returns its seq.
-        `background`: run it only when no other job is pending."""
+               failed: Callable[[Exception], None] | None = None) -> int:
+        """Queue `fn()` on `channel`, replacing a pending one there; returns its seq."""
         with self._cond:
             self._seq += 1
             self._pending[channel] = Job(channel, self._seq, fn, done, failed,
-                                         time.perf_counter(), background)
+                                         time.perf_counter())
             self._latest[channel] = self._seq
             self._cond.notify()
             return self._seq
@@ -139,10 +134,7 @@ class JobRunner:
                     self._cond.wait()
                 if self._stopping:
                     return
-                # The oldest foreground job first, else the oldest background one.
-                channel = next((c for c, j in self._pending.items() if not j.background),
-                               next(iter(self._pending)))
-                job = self._pending.pop(channel)
+                _, job = self._pending.popitem(last=False)
                 self._running = job.channel
             try:
                 result = job.fn()

@@ -83,7 +83,6 @@ class MainWindow(QMainWindow):
         # (qtpost.Coalesce).
         self.shows = Coalesce(self._show_result, self, key=lambda r: r.kind, first=True)
         s.mesh_changed.connect(self.shows.offer)
-        s.ghost_changed.connect(self._on_ghost)
         s.message.connect(lambda text, ms: self.statusBar().showMessage(text, ms))
         s.model_changed.connect(self._on_model)
         s.import_finished.connect(self._on_import)
@@ -240,10 +239,6 @@ class MainWindow(QMainWindow):
         self.info_label.setText(f"<b>{name}</b> — slot <i>{a.slot}</i> · group "
                                 f"<i>{reg.group_titles.get(a.group, a.group)}</i>{extra}")
 
-    def _on_ghost(self, outlines: dict) -> None:
-        if self.current_kind == "nsm":  # not over a blend preview or a drape
-            self.pattern_view.set_ghost(outlines)
-
     def _show_result(self, result: MeshJobResult) -> None:
         self.viewport.show_mesh(result.readout, self.doc.pattern.panel_order)
         result.timings["show_ms"] = self.viewport.last_show_ms
@@ -254,6 +249,8 @@ class MainWindow(QMainWindow):
         self.timing_label.setToolTip(tip)
         if result.kind == "interp":
             self.pattern_view.set_preview(result.preview)
+        elif result.ghost is not None:
+            self.pattern_view.set_ghost(result.ghost)
         self.docks.on_mesh(result)
         self.mesh_ready.emit(result.kind)
 

@@ -78,16 +78,16 @@ class MeshJobResult:
     kind: str  # "nsm", "rest" (flat layout), "interp", "drape", "physics"
     readout: ReadoutMesh
     timings: dict[str, float] = field(default_factory=dict)
+    ghost: dict | None = None
     preview: SewingPattern | None = None
     note: str = ""
     in_range: bool | None = None  # the model's coverage verdict, when the pipeline gives one
     range_reason: str = ""  # why it is out of range
     seq: int = 0
     submitted: float = 0.0  # perf_counter() of the edit that asked for it
-    gamma: np.ndarray | None = None  # the model's γ (nsm): its ghost outlines follow
-    encodable: SewingPattern | None = None  # the pattern γ encodes (nsm)
     # The job thread's own CPU time and voluntary context switches (waits: mostly for
-    # the GIL) for this mesh, where the OS reports them (Linux): wall − CPU is waiting.
+    # the GIL) during the model's mesh, where the OS reports them (Linux): the mesh's
+    # total_ms − job_cpu_ms is time spent waiting.
     job_cpu_ms: float | None = None
     job_waits: int | None = None
 
@@ -147,8 +147,7 @@ def _coverage(res: Any) -> bool | None:
 
 def compute_mesh(model: Any, pattern: SewingPattern, encodable: SewingPattern | None
                  ) -> MeshJobResult:
-    """Job side: the model's mesh, else the flat layout. Its ghost outlines are a
-    separate background job (`ghost_job`), so they never hold back the mesh."""
+    """Job side: the model's mesh + its view of the outlines, else the flat layout."""
     if model is None:
         return rest_mesh(pattern)
     if encodable is None:
@@ -157,25 +156,17 @@ def compute_mesh(model: Any, pattern: SewingPattern, encodable: SewingPattern | 
     u0 = thread_usage()
     res = model.mesh(encodable)
     u1 = thread_usage()
-    out = MeshJobResult("nsm", res.readout, dict(res.timings), in_range=_coverage(res),
-                        range_reason=str(getattr(res, "range_reason", "") or ""),
-                        gamma=getattr(res, "gamma", None), encodable=encodable)
+    try:
+        gamma = getattr(res, "gamma", None)
+        ghost = (model.ghost_outlines(encodable) if gamma is None
+                 else model.ghost_outlines(encodable, gamma))
+    except Exception:  # noqa: BLE001 - the ghost is a hint; never lose the mesh over it
+        ghost = None
+    out = MeshJobResult("nsm", res.readout, dict(res.timings), ghost, in_range=_coverage(res),
+                        range_reason=str(getattr(res, "range_reason", "") or ""))
     if u0 is not None and u1 is not None:
         out.job_cpu_ms, out.job_waits = (u1[0] - u0[0]) * 1e3, u1[1] - u0[1]
     return out
-
-
-def ghost_job(model: Any, result: MeshJobResult) -> Callable[[], dict | None]:
-    """Job side: the model's view of `result`'s outlines (None when it cannot say)."""
-    def job() -> dict | None:
-        if result.encodable is None:
-            return None
-        try:
-            return (model.ghost_outlines(result.encodable) if result.gamma is None
-                    else model.ghost_outlines(result.encodable, result.gamma))
-        except Exception:  # noqa: BLE001 - the ghost is a hint; never fail over it
-            return None
-    return job
 
 
 def describe(result: MeshJobResult) -> tuple[str, str]:
@@ -209,8 +200,7 @@ class ModelHost:
 class EditorSession:
     """Document + jobs + editing state, no widgets.
 
-    Events: mesh_changed(MeshJobResult), ghost_changed(outlines: {panel: (K, 2) cm}, of
-    the mesh on screen), model_changed(state), message(text, ms),
+    Events: mesh_changed(MeshJobResult), model_changed(state), message(text, ms),
     interp_changed(), import_finished(ok), physics_changed(running),
     physics_progress(fraction, text).
     """
@@ -229,7 +219,6 @@ class EditorSession:
         self._physics_fn = physics_fn
         self._drape_server: DrapeServer | None = None
         self.mesh_changed = Event()
-        self.ghost_changed = Event()
         self.model_changed = Event()
         self.message = Event()
         self.interp_changed = Event()
@@ -329,16 +318,6 @@ class EditorSession:
         if result.kind == "interp":
             self.interp_preview = result.preview
         self.show(result)
-        if result.kind == "nsm" and self.model is not None:
-            # After the mesh, when the job thread has nothing else to do; dropped when
-            # another mesh has reached the screen meanwhile.
-            seq = result.seq
-
-            def done(ghost: dict | None) -> None:
-                if ghost is not None and seq == self._shown_seq:
-                    self.ghost_changed.emit(ghost)
-
-            self.jobs.submit("ghost", ghost_job(self.model, result), done, background=True)
 
     def show(self, result: MeshJobResult) -> None:
         """Make `result` the current mesh and tell the views."""
