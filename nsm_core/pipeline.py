@@ -130,15 +130,20 @@ class GarmentModel:
             return np.asarray(gamma, dtype=np.float32), {}
         return self.gamma_limits.apply(gamma)
 
-    @torch.inference_mode()
     def decode_maps(self, gamma: np.ndarray, slots: list[str] | None = None
                     ) -> dict[str, np.ndarray]:
         """(R, R, 3) float32 cm UV-position map per slot (default: every present slot), of
         γ limited to the training range (`limit_gamma`)."""
+        return self._decode_limited(self.limit_gamma(gamma)[0], slots)
+
+    @torch.inference_mode()
+    def _decode_limited(self, gamma: np.ndarray, slots: list[str] | None = None
+                        ) -> dict[str, np.ndarray]:
+        # γ here is already the limited one (`mesh` limits it once, for D and the report).
         slots = self._present_slots(gamma) if slots is None else slots
         if not slots:
             return {}
-        g = torch.as_tensor(self.limit_gamma(gamma)[0])[None]
+        g = torch.as_tensor(np.asarray(gamma, dtype=np.float32))[None]
         idx = torch.tensor([self._slot_index[s] for s in slots])
         out = self.decoder(g, torch.zeros(len(slots), dtype=torch.long), idx)
         arr = out.permute(0, 2, 3, 1).numpy()
@@ -186,7 +191,7 @@ class GarmentModel:
             assert self.gamma_limits is not None  # nothing is limited without limits
             cov.note_limited(limited, self.gamma_limits.words)
         t1 = time.perf_counter()
-        maps = self.decode_maps(gamma_d)
+        maps = self._decode_limited(gamma_d)
         t2 = time.perf_counter()
         if pattern is None or masks == "pca":
             if pattern is None:
