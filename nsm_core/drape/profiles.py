@@ -42,14 +42,13 @@ def drape_settings(profile: str, sim_seconds: float | None = None
 
 def profile_record(profile: str) -> dict:
     """The settings of a profile that decide its drapes (JSON-able), for `build.json`: a
-    build resumed after a profile's settings changed must not mix the two."""
+    build resumed after a profile's settings changed must not mix the two. Every simulation
+    setting but `device` (where it runs, not what it computes) is recorded."""
     cfg, th = drape_settings(profile)
-    keep = ("sim_seconds", "fps", "substeps", "iterations", "linear_iterations", "density",
-            "stretch_ke", "bend_ke", "particle_radius", "contact_ke", "contact_mu",
-            "self_collision", "settle_speed", "settle_share", "min_seconds")
     c = dataclasses.asdict(cfg)
-    return {"name": profile, "sim": {k: (list(c[k]) if isinstance(c[k], tuple) else c[k])
-                                     for k in keep},
+    c.pop("device")
+    return {"name": profile, "sim": {k: (list(v) if isinstance(v, tuple) else v)
+                                     for k, v in c.items()},
             "thresholds": dataclasses.asdict(th)}
 
 
