@@ -84,6 +84,7 @@ def overflow(frames: dict[str, SlotFrame], outlines: dict[str, list[np.ndarray]]
 def main(argv: list[str] | None = None) -> None:
     """Fit and write frames (default `assets/uv_frames.json`), printing each slot's extent
     and 64²/128² texel size; or, with --check, print how the samples overflow given frames."""
+    from ..templates.space import resolve_spaces
     from .frames import load_frames
 
     ap = argparse.ArgumentParser(prog="python -m nsm_core.uv.fit", description=__doc__,
@@ -99,7 +100,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--check", type=Path, default=None, metavar="FRAMES",
                     help="report overflow of these frames instead of fitting new ones")
     args = ap.parse_args(argv)
-    if args.space != "v1" and args.gpg_templates is None and "gpg" in args.space + "all":
+    if (args.space != "v1" and args.gpg_templates is None
+            and "gpg" in resolve_spaces(args.space)):
         print("note: no --gpg-templates, the gpg space is left out", file=sys.stderr)
     outlines = collect_outlines(args.per_type, args.seed, args.space, args.gpg_templates)
     if args.check is not None:
