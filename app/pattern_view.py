@@ -225,15 +225,17 @@ class PatternView(QGraphicsView):
         scene.addItem(self._length_tag)
         self._ghost_data = {k: v for k, v in self._ghost_data.items() if k in pattern.panels}
         self._sync()
+        self._sync_ghosts()
+        self._restyle()
         rect = scene.itemsBoundingRect()
         scene.setSceneRect(rect.adjusted(-3000, -3000, 3000, 3000))
 
     def _sync(self) -> None:
         """Move every item to the current geometry (structure unchanged)."""
+        # Only geometry moved: the offsets (so the ghosts) and the highlights are as they
+        # were; re-setting them on every drag step held the GIL the model job needs.
         for name, panel in self.doc.pattern.panels.items():
             self._parts[name].sync(panel, self._offsets[name])
-        self._sync_ghosts()
-        self._restyle()
         self._update_length_tag()
 
     def _sync_ghosts(self) -> None:

@@ -32,6 +32,7 @@ from nsm_core.readout import ReadoutMesh
 from .commands import Event
 from .document import VARIANTS_KEY, Document, encodable_part, load_any
 from .jobs import JobRunner, Post
+from .model_process import ModelProcess, ModelProcessError, model_process_enabled
 from .physics import DrapeJob, DrapeOutcome, DrapeServer
 
 TORCH_THREADS_ENV = "NSM_TORCH_THREADS"
@@ -179,7 +180,8 @@ def describe(result: MeshJobResult) -> tuple[str, str]:
         text += " · outside what the model has seen"
     names = {"encode_ms": "reading the pattern", "decode_ms": "network", "masks_ms": "outlines",
              "readout_ms": "building the mesh", "total_ms": "total", "rest_ms": "flat layout",
-             "interp_ms": "blending", "show_ms": "drawing (GUI thread)", "drape_ms": "physics"}
+             "interp_ms": "blending", "show_ms": "drawing (GUI thread)", "drape_ms": "physics",
+             "handover_ms": "hand-over from the model process"}
     tip = "\n".join(f"{names.get(k, k)}: {v:.1f} ms" for k, v in t.items())
     if result.in_range is False:
         tip = ("This design is outside what the model was trained on"
@@ -208,7 +210,7 @@ class EditorSession:
     def __init__(self, pattern: SewingPattern, path: str | Path | None, post: Post,
                  model_factory: Callable[[], Any] | None = None, drape_fn: Any = None,
                  reconstructor_factory: Callable[[Any], Any] | None = None,
-                 physics_fn: Any = None):
+                 physics_fn: Any = None, process_factory: Callable[[], Any] | None = None):
         self.doc = Document(pattern, path)
         self.post = post
         self.jobs = JobRunner(post)
@@ -218,6 +220,12 @@ class EditorSession:
         self._drape_fn = drape_fn
         self._physics_fn = physics_fn
         self._drape_server: DrapeServer | None = None
+        # The live preview's meshes in a child process with its own GIL (app/model_process):
+        # by default with the shipped model; `process_factory` (a module-level callable)
+        # for tests; $NSM_MODEL_PROCESS=0 keeps them on the job thread.
+        if process_factory is None and model_factory is None and model_process_enabled():
+            process_factory = default_model_factory
+        self.mesh_process = ModelProcess(process_factory) if process_factory else None
         self.mesh_changed = Event()
         self.model_changed = Event()
         self.message = Event()
@@ -248,6 +256,8 @@ class EditorSession:
     def start(self) -> None:
         """The flat layout first (milliseconds), then load the model; its mesh follows."""
         self.jobs.start()
+        if self.mesh_process is not None:
+            self.mesh_process.start()  # loads its own model beside the in-process one
         pattern0 = self.doc.pattern.copy()
         self._submit_mesh(lambda: rest_mesh(pattern0))
         host, factory = self.host, self._model_factory
@@ -270,6 +280,8 @@ class EditorSession:
             self.drape_job.cancel()
             self.drape_job.wait(10.0)
         self.jobs.stop()
+        if self.mesh_process is not None:
+            self.mesh_process.close()
         if self._drape_server is not None:
             self._drape_server.close()
 
@@ -331,9 +343,22 @@ class EditorSession:
         pattern = self.doc.pattern.copy()
         enc = self.doc.encodable
         enc = enc.copy() if enc is not None else None
-        host = self.host
-        return self._submit_mesh(lambda: compute_mesh(
-            host.model if self.model_state == "ready" else None, pattern, enc))
+        host, proc = self.host, self.mesh_process
+
+        def job() -> MeshJobResult:
+            model = host.model if self.model_state == "ready" else None
+            if proc is not None and model is not None and enc is not None:
+                try:
+                    res = proc.mesh(pattern, enc)
+                except ModelProcessError as exc:
+                    text = str(exc)
+                    self.post(lambda: self.say(text, 30_000))
+                    res = None  # this edit is meshed here, so it is not lost
+                if res is not None:
+                    return res
+            return compute_mesh(model, pattern, enc)
+
+        return self._submit_mesh(job)
 
     def _on_doc_changed(self, structural: bool) -> None:
         if self.drape_job is not None and getattr(self.drape_job, "auto", False):

@@ -21,7 +21,9 @@ JSON keys (contract): drag_updates_per_s (the minimum over garments), drag_stall
 idle_stall_max_ms, edit_to_pixels_p50_ms; and per-garment and physics details (per
 garment: the model's mesh time in the app, p50, and — where the OS reports per-thread
 usage — the job thread's own CPU time and voluntary context switches per mesh: wall −
-CPU is time spent waiting, mostly for the GIL).
+CPU is time spent waiting, mostly for the GIL; with the model in its own process
+(`app/model_process.py`, the default; NSM_MODEL_PROCESS=0 turns it off) the child's
+main thread's, and `handover_ms_p50` the pipe and pickling per mesh).
 """
 
 from __future__ import annotations
@@ -134,11 +136,13 @@ def continuous_drag(app, window, beat: Heartbeat, seconds: float) -> dict:
     _key, p0 = hem_corner(window)
     vp = window.pattern_view.viewport()
     px = window.pattern_view.transform().m11()
-    shown, model_ms, model_cpu, model_waits = [], [], [], []
+    shown, model_ms, model_cpu, model_waits, handover = [], [], [], [], []
     window.mesh_ready.connect(lambda kind: shown.append(time.perf_counter()))
 
     def on_mesh(r) -> None:
         model_ms.append(r.timings.get("total_ms", 0.0))
+        if "handover_ms" in r.timings:
+            handover.append(r.timings["handover_ms"])
         if r.job_cpu_ms is not None:
             model_cpu.append(r.job_cpu_ms)
             model_waits.append(r.job_waits)
@@ -175,7 +179,8 @@ def continuous_drag(app, window, beat: Heartbeat, seconds: float) -> dict:
             "show_ms": window.viewport.last_show_ms, "undo_steps": window.doc.undo_stack.count(),
             "model_ms_p50": float(np.median(model_ms)) if model_ms else None,
             "model_cpu_ms_p50": float(np.median(model_cpu)) if model_cpu else None,
-            "model_waits_p50": float(np.median(model_waits)) if model_waits else None}
+            "model_waits_p50": float(np.median(model_waits)) if model_waits else None,
+            "handover_ms_p50": float(np.median(handover)) if handover else None}
 
 
 def rapid_drags(app, window, beat: Heartbeat, n: int = 20) -> dict:
@@ -248,12 +253,15 @@ def main(argv: list[str] | None = None) -> int:
 
     load_before = round(os.getloadavg()[0], 2)
     window = MainWindow(interactive=False)
+    model_process = window.session.mesh_process is not None
     window.resize(1600, 960)
     window.show()
     wait_for(app, lambda: window.model_state != "loading" and settled(window), 120)
     if window.model_state != "ready":
         print(f"the model is not available: {window.last_message}", file=sys.stderr)
         return 1
+    proc = window.session.mesh_process  # the live preview's model process, when used
+    wait_for(app, lambda: proc is None or proc.ready or bool(proc.failed), 120)
     beat = Heartbeat()
     beat.start()
     run_loop(app, 3.0)
@@ -290,11 +298,15 @@ def main(argv: list[str] | None = None) -> int:
                          # the job thread's own CPU time and voluntary switches per mesh
                          "model_cpu_ms_p50": r["model_cpu_ms_p50"]
                          and round(r["model_cpu_ms_p50"], 1),
-                         "model_waits_p50": r["model_waits_p50"]}
+                         "model_waits_p50": r["model_waits_p50"],
+                         # model process → GUI process: pipe and pickling, per mesh
+                         "handover_ms_p50": r["handover_ms_p50"]
+                         and round(r["handover_ms_p50"], 2)}
                      for k, r in per.items()},
         "rapid_drags": rapid,
         "physics": physics,
         "torch_threads": int(os.environ.get("NSM_TORCH_THREADS", "1")),
+        "model_process": model_process,
         "load_average_1min": {"before": load_before, "after": round(os.getloadavg()[0], 2)},
         "cpus": os.cpu_count(),
     }
