@@ -91,6 +91,10 @@ class MeshJobResult:
     # total_ms − job_cpu_ms is time spent waiting.
     job_cpu_ms: float | None = None
     job_waits: int | None = None
+    # perf_counter() when the job thread started and finished this live-preview mesh
+    # (0: not recorded); with `submitted`, where an edit's time to the screen goes.
+    started: float = 0.0
+    finished: float = 0.0
 
 
 def thread_usage() -> tuple[float, int] | None:
@@ -346,17 +350,20 @@ class EditorSession:
         host, proc = self.host, self.mesh_process
 
         def job() -> MeshJobResult:
+            t0 = time.perf_counter()
             model = host.model if self.model_state == "ready" else None
+            res = None
             if proc is not None and model is not None and enc is not None:
                 try:
                     res = proc.mesh(pattern, enc)
                 except ModelProcessError as exc:
                     text = str(exc)
                     self.post(lambda: self.say(text, 30_000))
-                    res = None  # this edit is meshed here, so it is not lost
-                if res is not None:
-                    return res
-            return compute_mesh(model, pattern, enc)
+                    # this edit is meshed here, so it is not lost
+            if res is None:
+                res = compute_mesh(model, pattern, enc)
+            res.started, res.finished = t0, time.perf_counter()
+            return res
 
         return self._submit_mesh(job)
 

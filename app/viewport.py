@@ -33,9 +33,10 @@ BODY_COLOR = "#d9cfc7"
 SEAM_COLOR = "#202020"
 POLISH_MS = 500  # after the last new mesh (a pause, not a slow drag), one full-resolution
 # render
-DRAFT_BUDGET_MS = 15.0  # a draft render aims at this; its scale adapts (cost ~ scale²): the
+DRAFT_BUDGET_MS = 10.0  # a draft render aims at this; its scale adapts (cost ~ scale²): the
 # less of the 2 cores the renders take, the faster the model job beside them (at 30 ms:
-# 12.6 against 14.4 meshes a second during a drag, idle machine, session 5)
+# 12.6 against 14.4 meshes a second during a drag, idle machine, session 5; at 10 against
+# 15 ms, edit → pixels 152 / 157 against 172 / 270 ms in two A/B pairs, session 6)
 DRAFT_SCALES = (0.35, 1.0)  # the draft's fraction of the pixels' side, lowest and highest
 _SEAM_JUMP = 3.0  # seam polyline breaks where consecutive samples are this × median apart
 

@@ -139,7 +139,11 @@ def continuous_drag(app, window, beat: Heartbeat, seconds: float) -> dict:
     shown, model_ms, model_cpu, model_waits, handover = [], [], [], [], []
     window.mesh_ready.connect(lambda kind: shown.append(time.perf_counter()))
 
+    stages: dict[float, tuple[float, float, float]] = {}  # edit → job start, end, delivered
+
     def on_mesh(r) -> None:
+        if r.started:
+            stages[r.submitted] = (r.started, r.finished, time.perf_counter())
         model_ms.append(r.timings.get("total_ms", 0.0))
         if "handover_ms" in r.timings:
             handover.append(r.timings["handover_ms"])
@@ -172,6 +176,16 @@ def continuous_drag(app, window, beat: Heartbeat, seconds: float) -> dict:
            if (i := bisect.bisect_right(moves, edit_at) - 1) >= 0]
     from_edit = [(shown_at - edit_at) * 1e3 for edit_at, shown_at in window.frames
                  if edit_at >= t0]
+    # Where an edit's time to the screen goes, per shown mesh (ms): the mouse event to the
+    # edit, the edit to the job's start (the running job's rest), the job, the job's end
+    # to its delivery on the GUI thread, the delivery to the end of its render.
+    parts = []
+    for edit_at, shown_at in window.frames:
+        i = bisect.bisect_right(moves, edit_at) - 1
+        if i >= 0 and edit_at in stages:
+            started, finished, delivered = stages[edit_at]
+            parts.append([edit_at - moves[i], started - edit_at, finished - started,
+                          delivered - finished, shown_at - delivered])
     during = [s for s in shown if t0 <= s <= t1]
     wait_for(app, lambda: settled(window))
     return {"updates": len(during), "updates_per_s": len(during) / (t1 - t0),
@@ -180,7 +194,8 @@ def continuous_drag(app, window, beat: Heartbeat, seconds: float) -> dict:
             "model_ms_p50": float(np.median(model_ms)) if model_ms else None,
             "model_cpu_ms_p50": float(np.median(model_cpu)) if model_cpu else None,
             "model_waits_p50": float(np.median(model_waits)) if model_waits else None,
-            "handover_ms_p50": float(np.median(handover)) if handover else None}
+            "handover_ms_p50": float(np.median(handover)) if handover else None,
+            "parts": parts}
 
 
 def rapid_drags(app, window, beat: Heartbeat, n: int = 20) -> dict:
@@ -291,6 +306,12 @@ def main(argv: list[str] | None = None) -> int:
         # the part after the edit is applied (sessions 3–4 measured this one)
         "edit_applied_to_pixels_p50_ms": round(float(np.median(
             [x for r in per.values() for x in r["from_edit_ms"]] or [np.nan])), 1),
+        # edit → pixels in stages, p50 of each over the shown meshes of all garments (ms)
+        "edit_to_pixels_stages_p50_ms": dict(zip(
+            ("mouse_to_edit", "edit_to_job", "job", "job_to_gui", "gui_to_pixels"),
+            (round(float(x) * 1e3, 1) for x in np.median(
+                [p for r in per.values() for p in r["parts"]] or [[np.nan] * 5], axis=0)),
+            strict=True)),
         "garments": {k: {"updates_per_s": round(r["updates_per_s"], 2),
                          "updates": r["updates"], "stall_max_ms": round(r["stall_max_ms"], 1),
                          "show_ms": round(r["show_ms"], 1), "undo_steps": r["undo_steps"],
