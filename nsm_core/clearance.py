@@ -39,6 +39,7 @@ SPIKE_SLACK_CM = 0.5  # ... and by more than this, so millimetre edges are not f
 REPAIR_PASSES = 8  # spike repair passes (a spike a few vertices wide needs more than one)
 REPAIR_PATIENCE = 2  # passes without fewer overstretched edges before giving up
 SPIKE_MEDIAN_FACTOR = 3.5  # an edge this many median edges long is a spike unless 2D says so
+STRAIN_ITERS = 10  # strain-limiting passes over what spike repair leaves overstretched
 
 
 @dataclass
@@ -95,8 +96,9 @@ class GridField:
         self._corners = np.array([dx * ny * nz + dy * nz + dz
                                   for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)])
         self._upper = self.origin + self.spacing * (self._shape - 1)
-        self._inner = self._upper - 1e-9 * self.spacing
         self._strides_f = self._strides.astype(np.float64)
+        self._inv_spacing = 1.0 / self.spacing
+        self._inner_q = (self._shape - 1) * (1.0 - 1e-9)  # the last cell's far side, cells
         # the largest change between neighbouring samples per cm: 1 for a true distance
         self.lipschitz = max(float(np.abs(np.diff(values, axis=k)).max(initial=0.0))
                              for k in range(3)) / self.spacing
@@ -171,17 +173,19 @@ class GridField:
             keep = np.nonzero(np.isfinite(p).all(axis=1))[0]
             sub, cell, t, beyond = self._locate(p[keep], band)
             return keep[sub], cell, t, beyond
-        # clipped a hair inside the last cell, so the floor is a valid lower corner (the
-        # value there differs by ~1e-9 cm); floats for the flat index: a BLAS product
-        c = np.minimum(np.maximum(p, self.origin), self._inner)  # np.clip's wrapper costs
-        q = (c - self.origin) / self.spacing
-        i0 = np.floor(q)
+        # in cell units, clipped a hair inside the last cell, so the floor is a valid lower
+        # corner (the value there differs by ~1e-9 cm); floats for the flat index: a BLAS
+        # product; what lies beyond the box only for the points found
+        q = (p - self.origin) * self._inv_spacing
+        qc = np.minimum(np.maximum(q, 0.0), self._inner_q)  # np.clip's wrapper costs
+        i0 = np.floor(qc)
         cell = band.row[(i0 @ self._strides_f).astype(np.int64)]
         idx = np.nonzero(cell >= 0)[0]
-        off = p - np.minimum(c, self._upper)
-        beyond = (np.sqrt(np.einsum("ij,ij->i", off[idx], off[idx])) if off.any()
+        t = qc[idx] - i0[idx]
+        off = q[idx] - qc[idx]
+        beyond = (self.spacing * np.sqrt(np.einsum("ij,ij->i", off, off)) if off.any()
                   else np.zeros(len(idx)))
-        return idx, cell[idx], (q - i0)[idx], beyond
+        return idx, cell[idx], t, beyond
 
     @staticmethod
     def _read_distance(band: _Band, cell: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -356,6 +360,66 @@ def remap_distance(d: np.ndarray, clearance: float = CLEARANCE_CM, band: float =
                     d)
 
 
+def _reach(sdf: GridField, top: float) -> float:
+    """The distance (cm) whose band holds the cells with a corner below `top` and those
+    sharing a node with them (their corners are at most a cell diagonal, × the grid's
+    Lipschitz bound, above the first's)."""
+    return top + math.sqrt(3.0) * sdf.spacing * max(sdf.lipschitz, 1.0)
+
+
+def _grid_moves(v: np.ndarray, clearance: float, band: float, sdf: GridField,
+                rep: SafetyReport
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """`push_clear`'s first step on a grid: (indices (M,) of the vertices that move, their
+    positions (M, 3), step lengths (M,) cm, unit directions (M, 3), distances (M,) cm), or
+    None when no vertex is closer than the clearance; fills `rep`'s counts."""
+    top = clearance + band
+    # The band's cells and those that share a node with them: the first are read, the
+    # second only where a shared node moves.
+    cells = sdf._band(_reach(sdf, top))
+    idx, cell, t, beyond = sdf._locate(v, cells)
+    in_core = cells.low[cell] < top
+    core = np.nonzero(in_core)[0]
+    ccell = cell[core]
+    w = _trilinear_weights(t[core].astype(np.float32))
+    d = np.einsum("mk,mk->m", np.take(cells.tables[0], ccell, axis=0), w
+                  ).astype(np.float64) + beyond[core]
+    rep.inside_before = int((d < 0).sum())
+    rep.close_before = int((d < clearance).sum())
+    if rep.close_before == 0:
+        return None
+    need = remap_distance(d, clearance, band) - d  # 0 beyond the band
+    pushed = np.nonzero(need > 0)[0]
+    nodes = np.take(cells.nodes, ccell, axis=0)  # (M, 8)
+    at_node = np.zeros(cells.n_nodes)
+    hold = nodes[pushed].ravel()
+    np.maximum.at(at_node, hold, np.repeat(need[pushed], 8))
+    step = np.einsum("mk,mk->m", at_node[nodes].astype(np.float32), w).astype(np.float64)
+    move = np.nonzero(step > 0)[0]
+    parts = [(core[move], ccell[move], w[move], step[move], d[move])]
+    ring = np.nonzero(~in_core)[0]
+    if len(ring):
+        rnodes = np.take(cells.nodes, cell[ring], axis=0)
+        touched = np.nonzero(at_node[rnodes] @ np.ones(8) > 0)[0]  # ~5× any(axis=1)
+        if len(touched):
+            ring, rnodes = ring[touched], rnodes[touched]
+            rcell = cell[ring]
+            wr = _trilinear_weights(t[ring].astype(np.float32))
+            dr = np.einsum("mk,mk->m", np.take(cells.tables[0], rcell, axis=0), wr
+                           ).astype(np.float64) + beyond[ring]
+            sr = np.einsum("mk,mk->m", at_node[rnodes].astype(np.float32), wr
+                           ).astype(np.float64)
+            m = np.nonzero(sr > 0)[0]
+            parts.append((ring[m], rcell[m], wr[m], sr[m], dr[m]))
+    sel, mcell, mw, step, d = (np.concatenate(x) if len(parts) > 1 else x[0]
+                               for x in zip(*parts, strict=True))
+    # the direction only where a vertex moves: the gradient channels' blend
+    g = np.stack([np.einsum("mk,mk->m", np.take(tab, mcell, axis=0), mw)
+                  for tab in cells.tables[1:]], axis=1).astype(np.float64)
+    sel = idx[sel]
+    return sel, v[sel], step, _unit(g), d
+
+
 def push_clear(vertices: np.ndarray, clearance: float = CLEARANCE_CM, sdf=None,
                band: float = BAND_CM, report: SafetyReport | None = None) -> np.ndarray:
     """Vertices (V, 3) cm moved so that every one is ≥ `clearance` cm outside the body.
@@ -375,56 +439,32 @@ def push_clear(vertices: np.ndarray, clearance: float = CLEARANCE_CM, sdf=None,
     sdf = body_field() if sdf is None else sdf
     v = np.array(vertices, dtype=np.float64)
     rep = report if report is not None else SafetyReport()
-    top = clearance + band
-    grid = isinstance(sdf, GridField)
-    if grid:
-        # The band's cells and those that share a node with them (their corners are at
-        # most a cell diagonal, × the grid's Lipschitz bound, above the band's): the
-        # first are read, the second only where a shared node moves.
-        cells = sdf._band(top + math.sqrt(3.0) * sdf.spacing * max(sdf.lipschitz, 1.0))
-        idx, cell, t, beyond = sdf._locate(v, cells)
-        core = cells.low[cell] < top
-        ring = np.nonzero(~core)[0]
-        core = np.nonzero(core)[0]
-        d, g, w = sdf._read(cells, cell[core], t[core])
-        d += beyond[core]
+    if isinstance(sdf, GridField):
+        moved = _grid_moves(v, clearance, band, sdf, rep)
+        if moved is None:
+            return v
+        idx, start, step, g, d = moved
     else:
-        idx, d = np.arange(len(v)), sdf(v)
-    rep.inside_before = int((d < 0).sum())
-    rep.close_before = int((d < clearance).sum())
-    if rep.close_before == 0:
-        return v
-    need = remap_distance(d, clearance, band) - d  # 0 beyond the band
-    if grid:
-        at_node = np.zeros(cells.n_nodes)
-        nodes = cells.nodes[cell[core]]  # (M, 8)
-        pushed = need > 0
-        np.maximum.at(at_node, nodes[pushed].ravel(), np.repeat(need[pushed], 8))
-        ring_nodes = cells.nodes[cell[ring]]
-        touched = at_node[ring_nodes] @ np.ones(8) > 0  # a matrix product: ~5× any(axis=1)
-        ring, ring_nodes = ring[touched], ring_nodes[touched]
-        if len(ring):
-            dr, gr, wr = sdf._read(cells, cell[ring], t[ring])
-            d, g = np.concatenate([d, dr + beyond[ring]]), np.concatenate([g, gr])
-            core, w = np.concatenate([core, ring]), np.concatenate([w, wr])
-            nodes = np.concatenate([nodes, ring_nodes])
-        idx = idx[core]
-        step = np.einsum("mk,mk->m", at_node[nodes].astype(np.float32), w).astype(np.float64)
-    else:
-        step = need
-    moving = np.nonzero(step > 0)[0]
-    idx, d, step = idx[moving], d[moving], step[moving]
-    start = v[idx]
-    g = g[moving] if grid else _query(sdf, start)[1]
+        d = sdf(v)
+        rep.inside_before = int((d < 0).sum())
+        rep.close_before = int((d < clearance).sum())
+        if rep.close_before == 0:
+            return v
+        step = remap_distance(d, clearance, band) - d  # 0 beyond the band
+        idx = np.nonzero(step > 0)[0]
+        d, step, start = d[idx], step[idx], v[idx]
+        g = _query(sdf, start)[1]
     p = start + step[:, None] * g
     # The direction is only locally right (a curved patch, where two body parts meet at
     # the armpit or crotch): step again along the gradient, aiming a little further each
     # time. A vertex that cannot have landed short is not looked at again: a grid whose
     # neighbouring samples differ by at most L × their spacing has a trilinear field that
     # changes by at most L × the L1 length of a move (a true distance by its length).
+    grid = isinstance(sdf, GridField)
     lip = sdf.lipschitz if grid else 1.0
     sub = np.nonzero(d - lip * step * np.abs(g).sum(axis=1) < clearance + 1e-6)[0]
     if grid:  # (a point outside the cells read is ≥ top)
+        cells = sdf._band(_reach(sdf, clearance + band))
         hit, cell, t, beyond = sdf._locate(p[sub], cells)
         sub, d = sub[hit], sdf._read_distance(cells, cell, t) + beyond
     else:
@@ -518,15 +558,9 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
         if not done.any():
             break
         fixed |= done
-        if len(groups.members) and done[groups.members].any():
+        if len(groups.members):
             # a rebuilt stitched vertex takes its group along (mean of the rebuilt members)
-            m, g = groups.members, groups.group
-            w = done[m].astype(np.float64)
-            cnt = np.bincount(g, weights=w)
-            hit = cnt[g] > 0
-            mean = np.stack([np.bincount(g, weights=w * v[m, k]) for k in range(3)], axis=1)
-            v[m[hit]] = mean[g[hit]] / cnt[g[hit], None]
-            done[m[hit]] = True
+            _follow_groups(v, groups, done)
         # only the edges of moved vertices can change; stop when a pass gains nothing
         if covered[done].all():
             touched = local[done[le[:, 0]] | done[le[:, 1]]]
@@ -538,9 +572,62 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
         if stalled >= REPAIR_PATIENCE:  # what is left has no sound neighbours
             break
         left = now
+    if left:
+        fixed |= _limit_strain(v, e, over, limit, groups)
     if report is not None:
         report.repaired = int(fixed.sum())
     return v
+
+
+def _limit_strain(v: np.ndarray, e: np.ndarray, over: np.ndarray, limit: np.ndarray,
+                  groups: SeamGroups | None, iters: int = STRAIN_ITERS) -> np.ndarray:
+    """Shorten the overstretched edges (E,) bool of `e` (E, 2) to their squared length
+    `limit` (E,), in place: each pass moves both ends of every such edge half the excess
+    towards each other (Jacobi: a vertex takes the mean of its corrections), stitched
+    vertices with their group. Provot's strain limiting, for what spike repair leaves: a
+    region stretched as a whole, whose vertices have no sound neighbours to rebuild from.
+    Returns which vertices moved (V,) bool."""
+    n = len(v)
+    moved = np.zeros(n, dtype=bool)
+    local = np.nonzero(over)[0]
+    seen = np.zeros(n, dtype=bool)
+    for _ in range(iters):
+        ends = e[local[over[local]]]
+        if not len(ends):
+            break
+        if not seen[ends].all():  # the edges around every vertex that may move
+            seen[ends.ravel()] = True
+            local = np.nonzero(seen[e[:, 0]] | seen[e[:, 1]])[0]
+        sel = local[over[local]]
+        a, b = e[sel, 0], e[sel, 1]
+        d = v[a] - v[b]
+        length = np.sqrt(np.einsum("ij,ij->i", d, d))
+        corr = (0.5 * (1.0 - np.sqrt(limit[sel]) / length))[:, None] * d
+        ids = np.concatenate([a, b])
+        cnt = np.bincount(ids, minlength=n)
+        hit = np.nonzero(cnt)[0]
+        shift = np.stack([np.bincount(ids, weights=np.concatenate([-corr[:, k], corr[:, k]]),
+                                      minlength=n)[hit] for k in range(3)], axis=1)
+        v[hit] += shift / cnt[hit, None]
+        moved[hit] = True
+        if groups is not None and len(groups.members):
+            _follow_groups(v, groups, moved)
+        over[local] = _edge_length2(v, e[local, 0], e[local, 1]) > limit[local]
+    return moved
+
+
+def _follow_groups(v: np.ndarray, groups: SeamGroups, done: np.ndarray) -> None:
+    """Every seam group with a `done` (V,) member to the mean of its done members, in
+    place (the group stays closed); marks the whole group done."""
+    m, g = groups.members, groups.group
+    w = done[m].astype(np.float64)
+    if not w.any():
+        return
+    cnt = np.bincount(g, weights=w)
+    hit = cnt[g] > 0
+    mean = np.stack([np.bincount(g, weights=w * v[m, k]) for k in range(3)], axis=1)
+    v[m[hit]] = mean[g[hit]] / cnt[g[hit], None]
+    done[m[hit]] = True
 
 
 def _median(x: np.ndarray) -> float:
