@@ -40,6 +40,7 @@ REPAIR_PASSES = 8  # spike repair passes (a spike a few vertices wide needs more
 REPAIR_PATIENCE = 2  # passes without fewer overstretched edges before giving up
 SPIKE_MEDIAN_FACTOR = 3.5  # an edge this many median edges long is a spike unless 2D says so
 STRAIN_ITERS = 10  # strain-limiting passes over what spike repair leaves overstretched
+CULPRIT_FACTOR = 1.5  # an edge with two sound-looking ends is rebuilt beyond this × its limit
 
 
 @dataclass
@@ -290,7 +291,7 @@ def sdf_gradient(sdf, points: np.ndarray) -> np.ndarray:
 
 
 _GROUPS: LRU[SeamGroups] = LRU(16)
-_LIMITS: LRU[np.ndarray] = LRU(4)  # spike-test limits (E,) per edge pattern lengths
+_LIMITS: LRU[tuple[np.ndarray, np.ndarray]] = LRU(4)  # `_spike_limits` per pattern lengths
 
 
 @dataclass(frozen=True)
@@ -517,9 +518,8 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
     # Overstretched: beyond `stretch` × its pattern length, or (the max-edge rule) beyond
     # SPIKE_MEDIAN_FACTOR × the median pattern edge while stretched by a quarter or more
     # (memoised on the pattern lengths: the median alone costs as much as the spike test).
-    limit = _LIMITS.get((rest.tobytes(), stretch, slack), lambda: np.minimum(
-        stretch * rest + slack,
-        np.maximum(SPIKE_MEDIAN_FACTOR * _median(rest), 1.25 * rest + slack)) ** 2)
+    limit, cap = _LIMITS.get((rest.tobytes(), stretch, slack),
+                             lambda: _spike_limits(rest, stretch, slack))
     fixed = np.zeros(n, dtype=bool)
     e0, e1 = e[:, 0], e[:, 1]
     over = _edge_length2(v, e0, e1) > limit
@@ -546,7 +546,12 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
         outlier = (bad_deg * 2 > deg) & (deg > 0)
         # An overstretched edge whose ends both look sound still has a culprit: the end
         # with the larger share of overstretched edges.
-        oe = le[lover]
+        # Only where the edge is clearly too long (beyond CULPRIT_FACTOR × its limit): a
+        # marginal one is no spike, and rebuilding an end from its neighbours' fit put it
+        # through a layer beside it (a jumpsuit's seam, 2 new crossing edges); what stays
+        # too long for the max-edge rule is strain-limited below.
+        loc = local[lover]
+        oe = le[lover][_edge_length2(v, e0[loc], e1[loc]) > CULPRIT_FACTOR ** 2 * limit[loc]]
         cand = oe[~outlier[oe[:, 0]] & ~outlier[oe[:, 1]]]
         if len(cand):
             share = bad_deg / np.maximum(deg, 1)
@@ -572,11 +577,21 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
         if stalled >= REPAIR_PATIENCE:  # what is left has no sound neighbours
             break
         left = now
-    if left:
-        fixed |= _limit_strain(v, e, over, limit, groups)
+    if left:  # to the max-edge rule only: moving more vertices made more crossings
+        fixed |= _limit_strain(v, e, _edge_length2(v, e0, e1) > cap, cap, groups)
     if report is not None:
         report.repaired = int(fixed.sum())
     return v
+
+
+def _spike_limits(rest: np.ndarray, stretch: float, slack: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(squared length (E,) cm² beyond which an edge of pattern length `rest` (E,) cm is
+    overstretched, the squared length (E,) that strain limiting shortens it to: that, or
+    SPIKE_MEDIAN_FACTOR median pattern edges where longer)."""
+    med = SPIKE_MEDIAN_FACTOR * _median(rest)
+    limit = np.minimum(stretch * rest + slack, np.maximum(med, 1.25 * rest + slack)) ** 2
+    return limit, np.maximum(limit, med * med)
 
 
 def _limit_strain(v: np.ndarray, e: np.ndarray, over: np.ndarray, limit: np.ndarray,
