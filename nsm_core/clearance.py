@@ -182,10 +182,12 @@ class GridField:
         i0 = np.floor(qc)
         cell = band.row[(i0 @ self._strides_f).astype(np.int64)]
         idx = np.nonzero(cell >= 0)[0]
-        t = qc[idx] - i0[idx]
-        off = q[idx] - qc[idx]
-        beyond = (self.spacing * np.sqrt(np.einsum("ij,ij->i", off, off)) if off.any()
-                  else np.zeros(len(idx)))
+        t = np.take(qc - i0, idx, axis=0)  # np.take: ~2× a fancy-indexed row gather
+        if (q != qc).any():
+            off = np.take(q - qc, idx, axis=0)
+            beyond = self.spacing * np.sqrt(np.einsum("ij,ij->i", off, off))
+        else:
+            beyond = np.zeros(len(idx))
         return idx, cell[idx], t, beyond
 
     @staticmethod
@@ -342,10 +344,10 @@ class SeamGroups:
         """Give every member its group's sum of `values` (V, C), in place."""
         if len(self.members) == 0:
             return
-        x = values[self.members]
+        x = np.take(values, self.members, axis=0)
         sums = np.stack([np.bincount(self.group, weights=x[:, k]) for k in range(x.shape[1])],
                         axis=1)
-        values[self.members] = sums[self.group]
+        values[self.members] = np.take(sums, self.group, axis=0)
 
 
 def remap_distance(d: np.ndarray, clearance: float = CLEARANCE_CM, band: float = BAND_CM,
@@ -382,7 +384,8 @@ def _grid_moves(v: np.ndarray, clearance: float, band: float, sdf: GridField,
     in_core = cells.low[cell] < top
     core = np.nonzero(in_core)[0]
     ccell = cell[core]
-    w = _trilinear_weights(t[core].astype(np.float32))
+    # (np.take for row gathers: ~2× fancy indexing)
+    w = _trilinear_weights(np.take(t, core, axis=0).astype(np.float32))
     d = np.einsum("mk,mk->m", np.take(cells.tables[0], ccell, axis=0), w
                   ).astype(np.float64) + beyond[core]
     rep.inside_before = int((d < 0).sum())
@@ -393,11 +396,11 @@ def _grid_moves(v: np.ndarray, clearance: float, band: float, sdf: GridField,
     pushed = np.nonzero(need > 0)[0]
     nodes = np.take(cells.nodes, ccell, axis=0)  # (M, 8)
     at_node = np.zeros(cells.n_nodes)
-    hold = nodes[pushed].ravel()
+    hold = np.take(nodes, pushed, axis=0).ravel()
     np.maximum.at(at_node, hold, np.repeat(need[pushed], 8))
     step = np.einsum("mk,mk->m", at_node[nodes].astype(np.float32), w).astype(np.float64)
     move = np.nonzero(step > 0)[0]
-    parts = [(core[move], ccell[move], w[move], step[move], d[move])]
+    parts = [(core[move], ccell[move], np.take(w, move, axis=0), step[move], d[move])]
     ring = np.nonzero(~in_core)[0]
     if len(ring):
         rnodes = np.take(cells.nodes, cell[ring], axis=0)
@@ -405,20 +408,20 @@ def _grid_moves(v: np.ndarray, clearance: float, band: float, sdf: GridField,
         if len(touched):
             ring, rnodes = ring[touched], rnodes[touched]
             rcell = cell[ring]
-            wr = _trilinear_weights(t[ring].astype(np.float32))
+            wr = _trilinear_weights(np.take(t, ring, axis=0).astype(np.float32))
             dr = np.einsum("mk,mk->m", np.take(cells.tables[0], rcell, axis=0), wr
                            ).astype(np.float64) + beyond[ring]
             sr = np.einsum("mk,mk->m", at_node[rnodes].astype(np.float32), wr
                            ).astype(np.float64)
             m = np.nonzero(sr > 0)[0]
-            parts.append((ring[m], rcell[m], wr[m], sr[m], dr[m]))
+            parts.append((ring[m], rcell[m], np.take(wr, m, axis=0), sr[m], dr[m]))
     sel, mcell, mw, step, d = (np.concatenate(x) if len(parts) > 1 else x[0]
                                for x in zip(*parts, strict=True))
     # the direction only where a vertex moves: the gradient channels' blend
     g = np.stack([np.einsum("mk,mk->m", np.take(tab, mcell, axis=0), mw)
                   for tab in cells.tables[1:]], axis=1).astype(np.float64)
     sel = idx[sel]
-    return sel, v[sel], step, _unit(g), d
+    return sel, np.take(v, sel, axis=0), step, _unit(g), d
 
 
 def push_clear(vertices: np.ndarray, clearance: float = CLEARANCE_CM, sdf=None,
@@ -463,7 +466,7 @@ def push_clear(vertices: np.ndarray, clearance: float = CLEARANCE_CM, sdf=None,
     # changes by at most L × the L1 length of a move (a true distance by its length).
     grid = isinstance(sdf, GridField)
     lip = sdf.lipschitz if grid else 1.0
-    sub = np.nonzero(d - lip * step * np.abs(g).sum(axis=1) < clearance + 1e-6)[0]
+    sub = np.nonzero(d - lip * step * (np.abs(g) @ np.ones(3)) < clearance + 1e-6)[0]
     if grid:  # (a point outside the cells read is ≥ top)
         cells = sdf._band(_reach(sdf, clearance + band))
         hit, cell, t, beyond = sdf._locate(p[sub], cells)
