@@ -139,11 +139,11 @@ def continuous_drag(app, window, beat: Heartbeat, seconds: float) -> dict:
     shown, model_ms, model_cpu, model_waits, handover = [], [], [], [], []
     window.mesh_ready.connect(lambda kind: shown.append(time.perf_counter()))
 
-    stages: dict[float, tuple[float, float, float]] = {}  # edit → job start, end, delivered
+    stages: dict[float, tuple] = {}  # edit → (job start, end, delivered, the result)
 
     def on_mesh(r) -> None:
         if r.started:
-            stages[r.submitted] = (r.started, r.finished, time.perf_counter())
+            stages[r.submitted] = (r.started, r.finished, time.perf_counter(), r)
         model_ms.append(r.timings.get("total_ms", 0.0))
         if "handover_ms" in r.timings:
             handover.append(r.timings["handover_ms"])
@@ -176,16 +176,18 @@ def continuous_drag(app, window, beat: Heartbeat, seconds: float) -> dict:
            if (i := bisect.bisect_right(moves, edit_at) - 1) >= 0]
     from_edit = [(shown_at - edit_at) * 1e3 for edit_at, shown_at in window.frames
                  if edit_at >= t0]
-    # Where an edit's time to the screen goes, per shown mesh (ms): the mouse event to the
+    # Where an edit's time to the screen goes, per shown mesh (s): the mouse event to the
     # edit, the edit to the job's start (the running job's rest), the job, the job's end
-    # to its delivery on the GUI thread, the delivery to the end of its render.
+    # to its delivery on the GUI thread, the delivery to the start of its show (its turn
+    # of the GUI thread), the show (point update + render).
     parts = []
     for edit_at, shown_at in window.frames:
         i = bisect.bisect_right(moves, edit_at) - 1
         if i >= 0 and edit_at in stages:
-            started, finished, delivered = stages[edit_at]
+            started, finished, delivered, r = stages[edit_at]
+            show = r.timings.get("show_ms", 0.0) / 1e3
             parts.append([edit_at - moves[i], started - edit_at, finished - started,
-                          delivered - finished, shown_at - delivered])
+                          delivered - finished, shown_at - delivered - show, show])
     during = [s for s in shown if t0 <= s <= t1]
     wait_for(app, lambda: settled(window))
     return {"updates": len(during), "updates_per_s": len(during) / (t1 - t0),
@@ -308,9 +310,9 @@ def main(argv: list[str] | None = None) -> int:
             [x for r in per.values() for x in r["from_edit_ms"]] or [np.nan])), 1),
         # edit → pixels in stages, p50 of each over the shown meshes of all garments (ms)
         "edit_to_pixels_stages_p50_ms": dict(zip(
-            ("mouse_to_edit", "edit_to_job", "job", "job_to_gui", "gui_to_pixels"),
+            ("mouse_to_edit", "edit_to_job", "job", "job_to_gui", "gui_turn", "show"),
             (round(float(x) * 1e3, 1) for x in np.median(
-                [p for r in per.values() for p in r["parts"]] or [[np.nan] * 5], axis=0)),
+                [p for r in per.values() for p in r["parts"]] or [[np.nan] * 6], axis=0)),
             strict=True)),
         "garments": {k: {"updates_per_s": round(r["updates_per_s"], 2),
                          "updates": r["updates"], "stall_max_ms": round(r["stall_max_ms"], 1),
