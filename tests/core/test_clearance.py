@@ -226,6 +226,27 @@ def test_repair_puts_an_outlier_back_on_its_neighbours_plane():
     np.testing.assert_array_equal(clearance.repair_spikes(plane.vertices, uv, e), plane.vertices)
 
 
+def test_a_hem_flap_with_no_sound_neighbours_is_strain_limited_to_the_max_edge_rule():
+    # The two last rows of a panel thrown 6.7 cm off as a whole (the decoder's stretched
+    # hem run): their own edges look sound, so a rebuild from them keeps the flap (8.7×
+    # the median edge without strain limiting); strain limiting pulls it back.
+    plane = _plane(size=10.0, step=1.0)
+    uv = plane.vertices[:, :2].copy()
+    v = plane.vertices.copy()
+    flap = uv[:, 1] > 3.5
+    v[flap] += (0.0, 3.0, 6.0)
+    before = trimesh.Trimesh(v, plane.faces, process=False)
+    assert metrics.max_edge_ratio(before) > 7.0
+    rep = clearance.SafetyReport()
+    out = trimesh.Trimesh(clearance.repair_spikes(v, uv, plane.edges_unique, report=rep),
+                          plane.faces, process=False)
+    assert metrics.max_edge_ratio(out) <= 4.0
+    assert rep.repaired > 0
+    assert metrics.self_crossing_edges(out) == 0
+    far = uv[:, 1] < 0.5  # the panel away from the flap stays where it was
+    np.testing.assert_array_equal(out.vertices[far], v[far])
+
+
 def test_normals_are_unit_shared_across_closed_seams_and_face_the_faces(committed_dataset):
     g = _tee(committed_dataset)
     frames = load_frames()
