@@ -57,6 +57,17 @@ class DrapeConfig:
     settle_speed: float = 1.0  # cm/s: a vertex slower than this counts as still
     settle_share: float = 0.01  # stop once fewer than this share of vertices move
     min_seconds: float = 0.5  # never stop before this much simulated time
+    # Coarse VBD pre-drape (`predrape`), so flared cloth folds instead of fanning out;
+    # off at pre_seconds = 0. Stiffnesses as VBD takes them (StVK, dihedral bending).
+    pre_seconds: float = 0.0  # simulated seconds of the pre-drape
+    pre_edge: float = 4.5  # cm, coarse mesh edge length
+    pre_substeps: int = 5
+    pre_iterations: int = 5
+    pre_stretch_ke: float = 1.0e4
+    pre_stretch_kd: float = 1.0e-2
+    pre_bend_ke: float = 1.0e-2
+    pre_contact_ke: float = 1.0e4  # the coarse mesh needs stiffer body contact to stay on
+    pre_particle_radius: float = 1.0  # cm, and a thicker contact distance
     device: str = "cpu"  # Warp device; "cuda:0" is faster but not bit-reproducible
 
     def validate(self) -> None:
@@ -67,6 +78,10 @@ class DrapeConfig:
             raise ValueError("substeps, iterations and linear_iterations must be >= 1")
         if not self.density > 0 or not self.particle_radius > 0:
             raise ValueError("density and particle_radius must be positive")
+        if self.pre_seconds < 0 or (self.pre_seconds > 0 and (
+                not self.pre_edge > 0 or self.pre_substeps < 1 or self.pre_iterations < 1)):
+            raise ValueError("pre_seconds must be >= 0; pre_edge, pre_substeps and "
+                             "pre_iterations positive")
 
 
 @dataclass
@@ -294,10 +309,51 @@ def drape_pattern(pattern: SewingPattern, body=None, init_mesh=None,
         start = load_init_mesh(init_mesh, box)
     else:
         start = None if init_mesh is None else _as_positions(init_mesh, box)
-    result = simulate(box, body, start=start, config=cfg, progress=progress, cancel=cancel,
-                      signed_distance=sdf)
+    reference = None  # the quality check measures slides and jumps from the start ...
+    pre_timings: dict[str, float] = {}
+    main_progress = progress
+    if start is None and cfg.pre_seconds > 0:
+        t0 = time.perf_counter()
+        start = _predraped_start(pattern, box, body, cfg, progress, cancel)
+        pre_timings = {"predrape_s": time.perf_counter() - t0,
+                       "predrape_ok": float(start is not None)}
+        if start is not None:
+            reference = box.vertices  # ... or, after a pre-drape, from the placement
+        main_progress = _progress_span(progress, _PRE_SHARE, 1.0)
+    result = simulate(box, body, start=start, config=cfg, progress=main_progress,
+                      cancel=cancel, signed_distance=sdf)
+    result.timings.update(pre_timings)
     if check:
-        result.quality = check_drape(box, result.positions, reference=result.initial,
+        result.quality = check_drape(box, result.positions,
+                                     reference=result.initial if reference is None else reference,
                                      signed_distance=sdf, thresholds=thresholds,
                                      settled=result.settled)
     return result
+
+
+_PRE_SHARE = 0.3  # share of the progress bar the pre-drape takes
+
+
+def _progress_span(progress: ProgressCallback | None, lo: float, hi: float
+                   ) -> ProgressCallback | None:
+    """`progress` with its fraction mapped into [lo, hi] (a stage of a longer drape)."""
+    if progress is None:
+        return None
+    return lambda f, msg: progress(lo + (hi - lo) * f, msg)
+
+
+def _predraped_start(pattern: SewingPattern, box: BoxMesh, body, cfg: DrapeConfig,
+                     progress: ProgressCallback | None, cancel: CancelCallback | None
+                     ) -> np.ndarray | None:
+    """Fine start positions (N, 3) cm from a coarse VBD pre-drape, or None (start from
+    the placement) when the coarse mesh or its solve fails."""
+    from .predrape import predrape
+    from .transfer import init_from_readout, readout_from_box
+
+    try:
+        coarse = build_box_mesh(pattern, edge_length=cfg.pre_edge)
+        pos = predrape(coarse, body, cfg, progress=_progress_span(progress, 0.0, _PRE_SHARE),
+                       cancel=cancel)
+    except (ValueError, RuntimeError, FloatingPointError):
+        return None
+    return init_from_readout(box, readout_from_box(coarse, pos))

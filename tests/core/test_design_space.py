@@ -141,10 +141,12 @@ def test_v2_rules_reject_moving_and_self_crossing_drapes():
     cfg, th = drape_settings("v2")
     assert cfg.settle_share == 0.015 and cfg.sim_seconds == 5.0 and th.max_stretch_p99 == 1.3
     assert cfg.self_collision and cfg.stretch_ke[0] > drape_settings("v1")[0].stretch_ke[0]
+    assert cfg.pre_seconds > 0 and drape_settings("v1")[0].pre_seconds == 0  # v2 folds first
     v1 = drape_settings("v1")[0]
     assert v1.sim_seconds == 2.0 and not v1.self_collision
     rec = profile_record("v2")
     assert rec["sim"]["self_collision"] and rec["sim"]["stretch_ke"] == list(cfg.stretch_ke)
+    assert rec["sim"]["pre_seconds"] == cfg.pre_seconds and "pre_stretch_ke" in rec["sim"]
     assert json.loads(json.dumps(rec)) == rec  # build.json compares it after a round trip
 
 
