@@ -232,8 +232,7 @@ class PatternView(QGraphicsView):
 
     def _sync(self) -> None:
         """Move every item to the current geometry (structure unchanged)."""
-        # Only geometry moved: the offsets (so the ghosts) and the highlights are as they
-        # were; re-setting them on every drag step held the GIL the model job needs.
+        # Only geometry moved: ghosts (offsets) and highlights stay (set on a rebuild).
         for name, panel in self.doc.pattern.panels.items():
             self._parts[name].sync(panel, self._offsets[name])
         self._update_length_tag()

@@ -5,9 +5,10 @@ background jobs and the swap / interpolation / import / physics state (napari's
 Every model call runs on the job thread (`jobs.JobRunner`), each with its own callbacks;
 the live preview's meshes are computed in a child process of their own from there
 (`model_process.ModelProcess`: no GIL shared with the GUI thread), in-process while it
-loads or restarts. Meshes use latest-wins coalescing, and a finished mesh is shown whenever it is newer
-than the one on screen, even if a still newer edit is pending: during a drag the 3D
-follows the mouse at the model's pace instead of waiting for the mouse to stop.
+loads or restarts. Meshes use latest-wins coalescing, and a finished mesh is shown
+whenever it is newer than the one on screen, even if a still newer edit is pending: during
+a drag the 3D follows the mouse at the model's pace instead of waiting for the mouse to
+stop.
 """
 
 from __future__ import annotations
