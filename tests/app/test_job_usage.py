@@ -20,13 +20,14 @@ LINUX = sys.platform.startswith("linux")
 @pytest.mark.skipif(not LINUX, reason="per-thread usage is Linux's RUSAGE_THREAD")
 def test_thread_usage_counts_this_threads_cpu_and_its_waits():
     cpu0, waits0 = thread_usage()
-    t_end = time.perf_counter() + 0.05
-    while time.perf_counter() < t_end:  # 50 ms of this thread's own CPU
+    t0 = time.thread_time()
+    while time.thread_time() - t0 < 0.05:  # 50 ms of this thread's own CPU, however loaded
         pass
+    spent = time.thread_time() - t0
     for _ in range(3):
         time.sleep(0.005)  # three voluntary switches
     cpu1, waits1 = thread_usage()
-    assert 0.03 < cpu1 - cpu0 < 0.1
+    assert abs((cpu1 - cpu0) - spent) < 0.02
     assert waits1 - waits0 >= 3
 
 
