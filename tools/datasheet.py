@@ -204,7 +204,18 @@ def _profile_lines(build: dict) -> list[str]:
     if not sim:
         return ["(this build's build.json predates recorded profile settings)"]
     ke, bend = sim["stretch_ke"], sim["bend_ke"]
-    return [
+    pre = []
+    if sim.get("pre_seconds"):
+        pre = [(f"- first a {sim['pre_seconds']:g} s coarse pre-drape with Newton's VBD solver "
+                f"({sim['pre_edge']:g} cm mesh, {sim['pre_substeps']} substeps × "
+                f"{sim['pre_iterations']} iterations, StVK {sim['pre_stretch_ke']:g}, bending "
+                f"{sim['pre_bend_ke']:g}, body contact {sim['pre_contact_ke']:g} at "
+                f"{sim['pre_particle_radius']:g} cm), then the fine drape starts from it: "
+                "Style3D's projective-dynamics matrix resists every out-of-plane motion with "
+                "the full stretch stiffness, so flat flared panels never buckle and hung as "
+                "planar fans and smooth cones; VBD lets them fall into folds, which the fine "
+                "drape keeps (`nsm_core/drape/predrape.py`)")]
+    return pre + [
         (f"- Newton Style3D cloth, {sim['fps']:g} frames/s, {sim['iterations']} non-linear × "
          f"{sim['linear_iterations']} PCG iterations per step, {sim['density']:g} kg/m²"),
         (f"- stretch stiffness weft / warp / shear {ke[0]:g} / {ke[1]:g} / {ke[2]:g} (woven "
