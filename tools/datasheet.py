@@ -198,6 +198,20 @@ def _coverage_section() -> list[str]:
     return [*out, ""]
 
 
+_FOLD_STUDY = [
+    ("Why the pre-drape (session 6, one full-circle 2-panel skirt and one flared dress of the "
+     "previous build): with Style3D alone the skirt's hem stood out sideways as a flat fan "
+     "and stayed there with compression softened to 2 % or 0.1 % of the tension stiffness, "
+     "shear stiffness 1e2 → 1, 40 or 100 PCG iterations, a start fluted by hand (isometric "
+     "flutes up to 1.2 rad), or a 2 g inward force field for the first 0.6 s; a strain "
+     "analysis of the fan showed it nearly unstrained (smallest principal stretch median "
+     "0.97): a metastable flat state, not a compression-held one. A free-fall test showed "
+     "the other half of the story: at 4 × 10 iterations one step moved the cloth 2 % of "
+     "the exact free-fall step (1 × 40: 22 %), which is why drapes crept for seconds. VBD "
+     "on a 4.5 cm mesh drops the same skirt into folds in 1 s (hem reach 0.50 of the flat "
+     "panel's against 0.95, a test checks it), and the fine Style3D drape keeps them.")]
+
+
 def _profile_lines(build: dict) -> list[str]:
     """Markdown bullets: the simulation settings the build recorded in its build.json."""
     sim = build.get("drape", {}).get("sim")
@@ -273,6 +287,8 @@ def render_v2(root: Path) -> str:
                  for sp in info["spaces"]]
         lines.append(f"| {t} | " + " | ".join(cells) + f" | {c['accepted']} |")
     lines += ["", "## Cloth and simulation (drape profile v2)", ""] + _profile_lines(build)
+    if build.get("drape", {}).get("sim", {}).get("pre_seconds"):
+        lines += ["", *_FOLD_STUDY]
     lines += ["", "## Acceptance rules (drape profile v2)", ""]
     lines += [f"- **{k}**: {v}" for k, v in RULES_V2]
     lines += ["", "Pass rate and first reject reason per type:", "",
