@@ -6,9 +6,11 @@ twice — without the safety net and with it — and each is compared with the g
 Newton drape: Chamfer / P2S (cm), share of vertices inside the body, welded max-edge
 ratio, self-crossing edges. Timings: CPU milliseconds of the body push alone
 (`push_clear`) and of the whole net (spike repair + push + normals) on the same meshes,
-medians over repeats.
+medians over repeats; `--baseline` times another version's net interleaved with this one
+(an A/B in one machine state).
 
     .venv/bin/python benchmarks/clearance.py [--limit N] [--types T ...] [--json]
+        [--baseline OLD_CLEARANCE_PY]
 """
 
 from __future__ import annotations
@@ -53,8 +55,40 @@ def _panel_edges(ro) -> np.ndarray:
     return e[ro.panel_id[e[:, 0]] == ro.panel_id[e[:, 1]]]
 
 
-def run(limit: int, types: list[str] | None, repeats: int, crossings: bool) -> dict:
-    """Per-garment rows and a summary (see the module docstring)."""
+def _load_baseline(path: str | None):
+    """Another `nsm_core/clearance.py` (e.g. `git show REV:nsm_core/clearance.py`) as a
+    module of the package, or None."""
+    if path is None:
+        return None
+    import importlib.util
+
+    import nsm_core
+
+    spec = importlib.util.spec_from_file_location("nsm_core._baseline_clearance", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    mod.__package__ = nsm_core.__name__
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _cpu_ms_pair(fa, fb, repeats: int) -> tuple[float, float]:
+    """Median CPU milliseconds of fa() and fb(), interleaved (the same machine state)."""
+    fa(), fb()
+    ta, tb = [], []
+    for _ in range(repeats):
+        for fn, ts in ((fa, ta), (fb, tb)):
+            t0 = time.process_time()
+            fn()
+            ts.append(time.process_time() - t0)
+    return float(np.median(ta) * 1e3), float(np.median(tb) * 1e3)
+
+
+def run(limit: int, types: list[str] | None, repeats: int, crossings: bool,
+        baseline: str | None = None) -> dict:
+    """Per-garment rows and a summary (see the module docstring); with `baseline` (a path
+    to another clearance.py) its whole net is timed too, interleaved with this one."""
     import torch
 
     from nsm_core.data import GarmentDataset
@@ -63,6 +97,7 @@ def run(limit: int, types: list[str] | None, repeats: int, crossings: bool) -> d
     from nsm_core.uv.garment import pattern_masks
 
     torch.set_num_threads(1)
+    base = _load_baseline(baseline)
     model = GarmentModel.from_assets(threads=1)
     dataset = GarmentDataset(DEFAULT_DATA)
     rows = []
@@ -92,8 +127,15 @@ def run(limit: int, types: list[str] | None, repeats: int, crossings: bool) -> d
         row["push_ms"] = _cpu_ms(lambda v=v: clearance.push_clear(v), repeats)
         # the readout hands the net its edges' pattern lengths (memoised per panel)
         rest = np.linalg.norm(raw.uv[pe[:, 0]] - raw.uv[pe[:, 1]], axis=1)
-        row["net_ms"] = _cpu_ms(lambda v=v, raw=raw, pe=pe, rest=rest: clearance.safety_net(
-            v, raw.mesh.faces, raw.uv, pe, raw.seam_pairs, rest=rest), repeats)
+        def net(mod, v=v, raw=raw, pe=pe, rest=rest):
+            return lambda: mod.safety_net(v, raw.mesh.faces, raw.uv, pe, raw.seam_pairs,
+                                          rest=rest)
+
+        if base is None:
+            row["net_ms"] = _cpu_ms(net(clearance), repeats)
+        else:
+            row["net_ms"], row["net_ms_baseline"] = _cpu_ms_pair(net(clearance), net(base),
+                                                                 repeats)
         row["drape_inside"] = metrics.inside_share(gt)
         rows.append(row)
         print(f"{rec.type:24s} {rec.id:>12s} Chamfer {row['raw']['chamfer']:.3f} → "
@@ -120,6 +162,10 @@ def run(limit: int, types: list[str] | None, repeats: int, crossings: bool) -> d
                                               for r in rows), default=0))
     summary["net_ms_median"] = float(np.median([r["net_ms"] for r in rows])) if rows else None
     summary["net_ms_max"] = float(max((r["net_ms"] for r in rows), default=0))
+    if base is not None and rows:
+        summary["net_ms_baseline_median"] = float(np.median([r["net_ms_baseline"]
+                                                             for r in rows]))
+        summary["net_ms_baseline_max"] = float(max(r["net_ms_baseline"] for r in rows))
     summary["n"] = len(rows)
     return {"units": "cm, ms (CPU)", "summary": summary, "garments": rows}
 
@@ -131,9 +177,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--types", nargs="+", default=None, help="only these garment types")
     ap.add_argument("--repeats", type=int, default=20, help="timing repeats per mesh")
     ap.add_argument("--no-crossings", action="store_true", help="skip the self-crossing count")
+    ap.add_argument("--baseline", default=None, metavar="CLEARANCE_PY",
+                    help="also time this clearance.py's net, interleaved (e.g. from git show)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     a = ap.parse_args(argv)
-    out = run(a.limit, a.types, a.repeats, not a.no_crossings)
+    out = run(a.limit, a.types, a.repeats, not a.no_crossings, a.baseline)
     if a.json:
         print(json.dumps(out))
         return 0
@@ -149,6 +197,9 @@ def main(argv: list[str] | None = None) -> int:
               f"it: {s['crossing_new_edges']} on {s['crossing_new_garments']} garment(s)")
     print(f"  push_clear: median {s['push_ms_median']:.2f} ms, max {s['push_ms_max']:.2f} ms CPU "
           f"per mesh; whole net median {s['net_ms_median']:.2f} ms, max {s['net_ms_max']:.2f} ms")
+    if "net_ms_baseline_median" in s:
+        print(f"  baseline net (interleaved): median {s['net_ms_baseline_median']:.2f} ms, "
+              f"max {s['net_ms_baseline_max']:.2f} ms")
     return 0
 
 

@@ -581,7 +581,11 @@ def repair_spikes(vertices: np.ndarray, uv: np.ndarray, panel_edges: np.ndarray,
             break
         left = now
     if left:  # to the max-edge rule only: moving more vertices made more crossings
-        fixed |= _limit_strain(v, e, _edge_length2(v, e0, e1) > cap, cap, groups)
+        long = np.zeros(len(e), dtype=bool)
+        sel = np.nonzero(over)[0]  # (the cap is never below the limit)
+        long[sel] = _edge_length2(v, e0[sel], e1[sel]) > cap[sel]
+        if long.any():
+            fixed |= _limit_strain(v, e, long, cap, groups)
     if report is not None:
         report.repaired = int(fixed.sum())
     return v
@@ -601,36 +605,38 @@ def _limit_strain(v: np.ndarray, e: np.ndarray, over: np.ndarray, limit: np.ndar
                   groups: SeamGroups | None, iters: int = STRAIN_ITERS) -> np.ndarray:
     """Shorten the overstretched edges (E,) bool of `e` (E, 2) to their squared length
     `limit` (E,), in place: each pass moves both ends of every such edge half the excess
-    towards each other (Jacobi: a vertex takes the mean of its corrections), stitched
-    vertices with their group. Provot's strain limiting, for what spike repair leaves: a
-    region stretched as a whole, whose vertices have no sound neighbours to rebuild from.
-    Returns which vertices moved (V,) bool."""
+    (to 1 % inside the limit) towards each other (Jacobi: a vertex takes the mean of its
+    corrections); moved stitched vertices then take their group along. Provot's strain
+    limiting, for what spike repair leaves: a region stretched as a whole, whose vertices
+    have no sound neighbours to rebuild from. Returns which vertices moved (V,) bool."""
     n = len(v)
     moved = np.zeros(n, dtype=bool)
     local = np.nonzero(over)[0]
     seen = np.zeros(n, dtype=bool)
     for _ in range(iters):
-        ends = e[local[over[local]]]
-        if not len(ends):
+        sel = local[over[local]]
+        if not len(sel):
             break
+        ends = e[sel]
         if not seen[ends].all():  # the edges around every vertex that may move
             seen[ends.ravel()] = True
             local = np.nonzero(seen[e[:, 0]] | seen[e[:, 1]])[0]
-        sel = local[over[local]]
-        a, b = e[sel, 0], e[sel, 1]
-        d = v[a] - v[b]
+        a, b = ends[:, 0], ends[:, 1]
+        d = np.take(v, a, axis=0) - np.take(v, b, axis=0)
         length = np.sqrt(np.einsum("ij,ij->i", d, d))
-        corr = (0.5 * (1.0 - np.sqrt(limit[sel]) / length))[:, None] * d
-        ids = np.concatenate([a, b])
-        cnt = np.bincount(ids, minlength=n)
-        hit = np.nonzero(cnt)[0]
-        shift = np.stack([np.bincount(ids, weights=np.concatenate([-corr[:, k], corr[:, k]]),
-                                      minlength=n)[hit] for k in range(3)], axis=1)
-        v[hit] += shift / cnt[hit, None]
+        # aimed 1 % inside the limit: exactly at it, rounding leaves the edge "too long"
+        corr = (0.5 * (1.0 - 0.99 * np.sqrt(limit[sel]) / length))[:, None] * d
+        # on the moving vertices' own numbering: bincounts over all V cost ~4× as much
+        hit, slot = np.unique(ends.T, return_inverse=True)
+        slot = slot.reshape(-1)
+        cnt = np.bincount(slot, minlength=len(hit))
+        shift = np.stack([np.bincount(slot, weights=np.concatenate([-corr[:, k], corr[:, k]]),
+                                      minlength=len(hit)) for k in range(3)], axis=1)
+        v[hit] += shift / cnt[:, None]
         moved[hit] = True
-        if groups is not None and len(groups.members):
-            _follow_groups(v, groups, moved)
         over[local] = _edge_length2(v, e[local, 0], e[local, 1]) > limit[local]
+    if groups is not None and len(groups.members) and moved.any():
+        _follow_groups(v, groups, moved)  # once at the end: each pass would cost ~2×
     return moved
 
 
