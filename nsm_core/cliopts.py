@@ -18,6 +18,21 @@ def parse_types(spec: str, command: str) -> list[str]:
         raise SystemExit(f"{command}: {exc}") from None
 
 
+def add_data_option(p: argparse.ArgumentParser) -> None:
+    """`--data`, for the training commands: one dataset folder, repeatable, or a
+    comma-separated list (nsm_core.data.dataset.data_folders reads it)."""
+    p.add_argument("--data", required=True, action="append", metavar="DATA",
+                   help="dataset folder (nsm dataset build --out); repeat it or give a "
+                        "comma-separated list to train on the union of several folders' "
+                        "train splits")
+
+
+def data_option(values: list[str]) -> str | list[str]:
+    """A training config's `data` from `--data`: one folder as the string it was given
+    (what a run records, as before several folders), several as their list."""
+    return values[0] if len(values) == 1 else list(values)
+
+
 def run_training(command: str, train: Callable[..., dict], cfg: object,
                  args: argparse.Namespace) -> tuple[dict, dict] | None:
     """Run `train(cfg, progress=...)` for a training command: says first when --no-resume

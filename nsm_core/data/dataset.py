@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+import os
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
+from ..fileio import atomic_write_text
 from ..pattern.io import pattern_from_dict
 from ..pattern.model import SewingPattern
 from .shards import SHARD_GLOB, DatasetError, GarmentRecord, faces_digest, read_arrays, read_meta
@@ -43,6 +45,72 @@ def select_records(dataset: GarmentDataset, split: str = "test",
             kept.append(r)
             seen[r.type] = seen.get(r.type, 0) + 1
     return kept
+
+
+def data_folders(spec: str | os.PathLike | Sequence[str | os.PathLike]) -> list[str]:
+    """The dataset folders of a `--data` value, in order: one folder, a comma-separated
+    list, or a sequence of either. A folder whose own name holds a comma stays whole; a
+    folder named twice raises DatasetError (it would weigh its garments double)."""
+    items = [spec] if isinstance(spec, (str, os.PathLike)) else list(spec)
+    folders: list[str] = []
+    for item in items:
+        text = os.fspath(item)
+        parts = [text] if "," not in text or Path(text).is_dir() else text.split(",")
+        folders.extend(p.strip() for p in parts if p.strip())
+    if not folders:
+        raise DatasetError("no dataset folder given")
+    seen: dict[str, str] = {}
+    for f in folders:
+        key = folder_id(f)
+        if key in seen:
+            raise DatasetError(f"{f}: dataset folder given twice (as {seen[key]!r} too)")
+        seen[key] = f
+    return folders
+
+
+def folder_id(folder: str | os.PathLike) -> str:
+    """A dataset folder's identity, as a run records it: its absolute, resolved path."""
+    return str(Path(folder).resolve())
+
+
+def open_datasets(spec: str | os.PathLike | Sequence[str | os.PathLike]
+                  ) -> list[GarmentDataset]:
+    """The GarmentDatasets of a `--data` value (see `data_folders`), in order."""
+    return [GarmentDataset(f) for f in data_folders(spec)]
+
+
+def folders_changed(recorded: object, old_spec: str | Sequence[str] | None,
+                    now: Sequence[str]) -> str | None:
+    """Why a run may not resume on the dataset folders `now` (`folder_id`s, in order), or
+    None when they are its own. `recorded` is the run's list of {"folder": folder_id, …};
+    a run from before several folders has none, and its `--data` (`old_spec`) is resolved
+    from the current directory instead."""
+    if isinstance(recorded, list):
+        before = [str(d.get("folder")) for d in recorded if isinstance(d, dict)]
+    else:
+        before = [folder_id(f) for f in data_folders(old_spec)] if old_spec else []
+    if before == list(now):
+        return None
+    return f"data={before!r} (now {list(now)!r})"
+
+
+def folder_counts(datasets: Sequence[GarmentDataset], train: Sequence[Sequence],
+                  test: Sequence[Sequence], say: Callable[[str], None] | None = None
+                  ) -> list[dict]:
+    """One {"folder": folder_id, "train": n, "test": n} per dataset folder (its records
+    of each split, in `train` / `test`), as a run records them; says each via `say`."""
+    counts = []
+    for ds, tr, te in zip(datasets, train, test, strict=True):
+        counts.append({"folder": folder_id(ds.root), "train": len(tr), "test": len(te)})
+        if say is not None:
+            say(f"data {ds.root}: {len(tr)} train / {len(te)} test garments")
+    return counts
+
+
+def write_folders(run: str | os.PathLike, counts: list[dict]) -> None:
+    """RUN/data.json: the run's dataset folders and their garment counts, atomically."""
+    atomic_write_text(Path(run) / "data.json", json.dumps({"folders": counts}, indent=1)
+                      + "\n")
 
 
 class GarmentDataset:

@@ -15,8 +15,10 @@ DEVICES = ("cpu", "cuda", "auto")
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register `nsm train`."""
+    from ..cliopts import add_data_option
+
     p = sub.add_parser("train", help="train decoder D (resumes RUN when it has a checkpoint)")
-    p.add_argument("--data", required=True, help="dataset folder (nsm dataset build --out)")
+    add_data_option(p)
     p.add_argument("--out", required=True, help="run folder: checkpoints, log, encoder")
     p.add_argument("--res", type=int, default=64, choices=(32, 64, 128, 256),
                    help="UV map resolution")
@@ -53,11 +55,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 def cmd_train(args: argparse.Namespace) -> int:
     """Run the training; prints one line per epoch and a final summary."""
-    from ..cliopts import run_training
+    from ..cliopts import data_option, run_training
     from .losses import LossWeights
     from .train import TrainConfig, train
 
-    cfg = TrainConfig(data=args.data, out=args.out, res=args.res, epochs=args.epochs,
+    cfg = TrainConfig(data=data_option(args.data), out=args.out, res=args.res, epochs=args.epochs,
                       batch=args.batch, lr=args.lr, seed=args.seed, threads=args.threads,
                       frames=args.frames, resume=args.resume, max_steps=args.max_steps,
                       types=(args.types if args.types in ("base", "all")

@@ -71,7 +71,9 @@ class HeadNet(nn.Module):
 class NetTrainConfig:
     """One training run of E/H or the PointNet; `epochs` is the total, resumed included."""
 
-    data: str
+    # A dataset folder, a comma-separated list of them, or a list (`data_folders`): the
+    # union of their train splits trains, of their test splits tests.
+    data: str | list[str]
     out: str
     epochs: int = 30
     batch: int = 32
@@ -229,11 +231,14 @@ def fit(model: nn.Module, *, run: Path, fmt: str, net_config: dict, train_config
         train_batches: Callable[[int, torch.Generator], Iterator],
         test_batches: Callable[[], Iterator], n_train: int, epochs: int, lr: float,
         seed: int, resume: bool = True, progress: bool = True,
-        log: Callable[[str], None] | None = None) -> list[dict]:
+        log: Callable[[str], None] | None = None, data: list[dict] | None = None
+        ) -> list[dict]:
     """Train `model` (Adam, cosine schedule) for `epochs` in total, resuming from
-    RUN/checkpoint.pt when there is one made with the same `fixed` settings. After every
-    epoch: RUN/checkpoint.pt, RUN/model.pt (format `fmt`) and RUN/log.csv. Returns the
-    history (one dict per epoch)."""
+    RUN/checkpoint.pt when there is one made with the same `fixed` settings and (when
+    `data` is given: one {"folder": folder_id, "train", "test"} per dataset folder) on
+    the same folders. After every epoch: RUN/checkpoint.pt, RUN/model.pt (format `fmt`)
+    and RUN/log.csv. Returns the history (one dict per epoch)."""
+    from ..data.dataset import folders_changed, write_folders
 
     run.mkdir(parents=True, exist_ok=True)
     ck_path = run / "checkpoint.pt"
@@ -248,6 +253,9 @@ def fit(model: nn.Module, *, run: Path, fmt: str, net_config: dict, train_config
                 if old.get(k) != train_config.get(k)]
         if ck.get("encoder_sha1") != encoder_sha1:
             diff.append("the PCA encoder")
+        if data is not None and (changed := folders_changed(
+                ck.get("data"), old.get("data"), [d["folder"] for d in data])) is not None:
+            diff.append(changed)
         if diff:
             raise ModelFileError(ck_path, "the checkpoint was made with other settings: "
                                  + ", ".join(diff) + "; use another --out or --no-resume")
@@ -260,11 +268,14 @@ def fit(model: nn.Module, *, run: Path, fmt: str, net_config: dict, train_config
         history = list(ck.get("history", []))
         start = int(ck["epoch"]) + 1
         (log or logger.info)(f"resuming {run} after epoch {start}")
+    if data is not None:
+        write_folders(run, data)
     def save(epoch: int, history: list[dict]) -> None:
         save_atomic({"format": ck_fmt, "version": VERSION, "epoch": epoch,
                      "model": model.state_dict(), "optimizer": opt.state_dict(),
                      "train_config": dict(train_config), "encoder_sha1": encoder_sha1,
-                     "history": history}, ck_path)
+                     "history": history, **({"data": data} if data is not None else {})},
+                    ck_path)
         save_net(run / "model.pt", fmt, model, net_config, epoch, encoder_sha1)
 
     spec = Epochs(
@@ -280,10 +291,12 @@ def fit(model: nn.Module, *, run: Path, fmt: str, net_config: dict, train_config
     return run_epochs(opt, spec, run, start, epochs, history, progress, log)
 
 
-def gamma_targets(dataset, records, encoder) -> np.ndarray:
-    """(N, dim) float32 γ of each record's pattern under `encoder`."""
-    return np.stack([encoder.encode(dataset.load(r, with_box=False).pattern)
-                     for r in records]).astype(np.float32)
+def gamma_targets(pairs: list, encoder) -> torch.Tensor:
+    """(N, dim) float32 γ under `encoder` of each (GarmentDataset, record) pair's pattern."""
+    if not pairs:
+        return torch.zeros(0, encoder.dim)
+    return torch.from_numpy(np.stack([encoder.encode(ds.load(r, with_box=False).pattern)
+                                      for ds, r in pairs]).astype(np.float32))
 
 
 def batched(n: int, batch: int, order: list[int] | None = None) -> Iterator[list[int]]:
@@ -336,29 +349,33 @@ def predict(model: nn.Module, x: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
 def train_net(cfg: NetTrainConfig, kind: NetKind, make_set: Callable, progress: bool = True,
               log: Callable[[str], None] | None = None) -> dict:
     """The common run of `nsm train-image` / `nsm train-pointnet`: γ targets from the NSM
-    encoder, `make_set(dataset, records, encoder, split)` for the train and test splits of
-    `cfg.types` (objects with train_batches(batch, gen, max_steps), test_batches(batch),
+    encoder, `make_set(sources, encoder, split)` for the train and test splits of
+    `cfg.types` (`sources`: one (GarmentDataset, records) per folder of `cfg.data`; it
+    returns an object with train_batches(batch, gen, max_steps), test_batches(batch),
     `missing` and len), a fresh `kind` network, then `fit`. Returns
-    {"run", "epochs", "history", "n_train", "n_test", "missing"}."""
-    from ..data import GarmentDataset
-    from ..data.dataset import select_records
+    {"run", "epochs", "history", "n_train", "n_test", "missing", "folders"}."""
+    from ..data.dataset import folder_counts, open_datasets, select_records
     from ..templates import resolve_types
 
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
-    data = GarmentDataset(cfg.data)
+    say = log or logger.info
+    datasets = open_datasets(cfg.data)
     encoder, sha = nsm_encoder(cfg.model)
     types = resolve_types(cfg.types)
     t0 = time.perf_counter()
-    sets = {split: make_set(data, select_records(data, split, types, cfg.limit), encoder,
-                            split) for split in ("train", "test")}
+    sources = {split: [(ds, select_records(ds, split, types, cfg.limit)) for ds in datasets]
+               for split in ("train", "test")}
+    counts = folder_counts(datasets, [r for _, r in sources["train"]],
+                           [r for _, r in sources["test"]], say)
+    sets = {split: make_set(sources[split], encoder, split) for split in ("train", "test")}
     train_set, test_set = sets["train"], sets["test"]
     missing = list(train_set.missing) + list(test_set.missing)
     if not len(train_set):
         raise ValueError(f"{cfg.data}: no training garments of types {cfg.types}"
                          + (f" ({len(missing)} left out for want of inputs)" if missing
                             else ""))
-    (log or logger.info)(f"{len(train_set)} train / {len(test_set)} test garments read in "
+    say(f"{len(train_set)} train / {len(test_set)} test garments read in "
         f"{time.perf_counter() - t0:.0f} s" + (f"; {len(missing)} left out for want of "
                                                f"inputs" if missing else ""))
     torch.manual_seed(cfg.seed)
@@ -371,8 +388,9 @@ def train_net(cfg: NetTrainConfig, kind: NetKind, make_set: Callable, progress: 
                                                                     cfg.max_steps),
                   test_batches=lambda: test_set.test_batches(64), n_train=steps,
                   epochs=cfg.epochs, lr=cfg.lr, seed=cfg.seed, resume=cfg.resume,
-                  progress=progress, log=log)
+                  progress=progress, log=log, data=counts)
     atomic_write_text(Path(cfg.out) / "train_config.json",
                       json.dumps(cfg.to_dict(), indent=1) + "\n")
     return {"run": cfg.out, "epochs": len(history), "history": history,
-            "n_train": len(train_set), "n_test": len(test_set), "missing": missing}
+            "n_train": len(train_set), "n_test": len(test_set), "missing": missing,
+            "folders": counts}

@@ -203,29 +203,31 @@ def plain(views: torch.Tensor) -> torch.Tensor:
 
 
 class ImageSet:
-    """The rendered views of a list of dataset records at `res`² (premultiplied, uint8, in
-    memory) and their γ targets. Records without a render file are left out (`missing`)."""
+    """The rendered views of dataset records at `res`² (premultiplied, uint8, in memory)
+    and their γ targets, over `sources` (one (GarmentDataset, records) per dataset folder,
+    each with its own renders). Records without a render file are left out (`missing`)."""
 
-    def __init__(self, dataset, records, encoder, res: int = 128, size: int = 256,
+    def __init__(self, sources: list, encoder, res: int = 128, size: int = 256,
                  progress: bool = False):
         from tqdm import tqdm
 
-        folder = render_dir(dataset.root, size)
-        if not folder.is_dir():
-            raise ModelFileError(folder, missing_renders_message(dataset.root, size))
+        for ds, _ in sources:
+            if not render_dir(ds.root, size).is_dir():
+                raise ModelFileError(render_dir(ds.root, size),
+                                     missing_renders_message(ds.root, size))
+        pairs = [(ds, r) for ds, recs in sources for r in recs]
         have, views, self.missing = [], [], []
-        for r in tqdm(records, desc="reading renders", unit="garment", disable=not progress,
-                      leave=False):
-            path = render_file(dataset.root, r.id, size)
+        for ds, r in tqdm(pairs, desc="reading renders", unit="garment",
+                          disable=not progress, leave=False):
+            path = render_file(ds.root, r.id, size)
             if not path.is_file():
                 self.missing.append(r.id)
                 continue
             views.append(downsample(read_render(path), res))
-            have.append(r)
-        self.records = have
+            have.append((ds, r))
+        self.records = [r for _, r in have]
         self.views = views
-        self.gamma = torch.from_numpy(gamma_targets(dataset, have, encoder)) if have \
-            else torch.zeros(0, encoder.dim)
+        self.gamma = gamma_targets(have, encoder)
 
     def __len__(self) -> int:
         return len(self.records)
@@ -267,14 +269,10 @@ IMAGE = NetKind(IMAGE_FORMAT, ImageNet, ImageNetConfig, ("res", "seed", "types",
 
 
 def train_image(cfg: ImageTrainConfig, progress: bool = True, log=None) -> dict:
-    """Train (or resume) E and H on the rendered training split (see `heads.train_net`)."""
-    from ..data import GarmentDataset
-
-    root = GarmentDataset(cfg.data).root
-    if not render_dir(root).is_dir():
-        raise ModelFileError(render_dir(root), missing_renders_message(root))
-    return train_net(cfg, IMAGE, lambda data, records, encoder, split: ImageSet(
-        data, records, encoder, cfg.res, progress=progress), progress, log)
+    """Train (or resume) E and H on the rendered training splits of its dataset folders
+    (see `heads.train_net`; ImageSet names what to run when a folder has no renders)."""
+    return train_net(cfg, IMAGE, lambda sources, encoder, split: ImageSet(
+        sources, encoder, cfg.res, progress=progress), progress, log)
 
 
 def load_image_net(path: str | os.PathLike, encoder_sha1: str | None = None) -> ImageNet:

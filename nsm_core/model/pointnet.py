@@ -9,6 +9,7 @@ pool each step, with a little jitter and a small global shift.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import zipfile
 from collections.abc import Iterator
@@ -89,12 +90,16 @@ class PointNet(HeadNet):
 
 
 class PointSet:
-    """A pool of POOL surface points (cm) per dataset record and its γ target; the pools
-    are cached in `cache` (an .npz keyed by garment id) so a resumed run starts quickly."""
+    """A pool of POOL surface points (cm) per dataset record and its γ target, over
+    `sources` (one (GarmentDataset, records) per dataset folder); the pools are cached in
+    `cache` (an .npz keyed by garment id, prefixed by its folder's digest when there are
+    several folders: ids repeat across folders) so a resumed run starts quickly."""
 
-    def __init__(self, dataset, records, encoder, n_points: int = 1024,
+    def __init__(self, sources: list, encoder, n_points: int = 1024,
                  cache: Path | None = None, progress: bool = False):
         from tqdm import tqdm
+
+        from ..data.dataset import folder_id
 
         stored: dict[str, Any] = {}  # (Any: np.savez types its **arrays as its options)
         if cache is not None and cache.is_file():
@@ -103,26 +108,29 @@ class PointSet:
                     stored = {k: z[k] for k in z.files}
             except (OSError, ValueError, EOFError, zipfile.BadZipFile):
                 stored = {}
+        pairs = [(ds, r) for ds, recs in sources for r in recs]
+        tags = {id(ds): ("" if len(sources) == 1 else hashlib.sha1(
+            folder_id(ds.root).encode()).hexdigest()[:8] + "_") for ds, _ in sources}
         pools, new = [], False
-        for r in tqdm(records, desc="sampling points", unit="garment", disable=not progress,
-                      leave=False):
-            p = stored.get(r.id)
+        for ds, r in tqdm(pairs, desc="sampling points", unit="garment",
+                          disable=not progress, leave=False):
+            key = tags[id(ds)] + r.id
+            p = stored.get(key)
             if p is None or p.shape != (POOL, 3):
-                g = dataset.load(r)
+                g = ds.load(r)
                 p = sample_points(g.box.to_trimesh(g.positions), POOL, seed=r.index)
-                stored[r.id] = p
+                stored[key] = p
                 new = True
             pools.append(p)
         if cache is not None and new:
             cache.parent.mkdir(parents=True, exist_ok=True)
             with atomic_open(cache) as f:
                 np.savez(f, **stored)
-        self.records = list(records)
+        self.records = [r for _, r in pairs]
         self.n_points = int(n_points)
         self.missing: list[str] = []
         self.points = torch.from_numpy(np.stack(pools)) if pools else torch.zeros(0, POOL, 3)
-        self.gamma = torch.from_numpy(gamma_targets(dataset, records, encoder)) if records \
-            else torch.zeros(0, encoder.dim)
+        self.gamma = gamma_targets(pairs, encoder)
 
     def __len__(self) -> int:
         return len(self.records)
@@ -163,8 +171,8 @@ POINTNET = NetKind(POINTNET_FORMAT, PointNet, PointNetConfig,
 def train_pointnet(cfg: PointNetTrainConfig, progress: bool = True, log=None) -> dict:
     """Train (or resume) the PointNet on (draped mesh, γ) pairs (see `heads.train_net`);
     the point pools are cached in RUN/points_<split>.npz."""
-    return train_net(cfg, POINTNET, lambda data, records, encoder, split: PointSet(
-        data, records, encoder, cfg.points, Path(cfg.out) / f"points_{split}.npz", progress),
+    return train_net(cfg, POINTNET, lambda sources, encoder, split: PointSet(
+        sources, encoder, cfg.points, Path(cfg.out) / f"points_{split}.npz", progress),
         progress, log)
 
 

@@ -10,7 +10,9 @@ from pathlib import Path
 
 
 def _common(p: argparse.ArgumentParser, epochs: int, lr: float) -> None:
-    p.add_argument("--data", required=True, help="dataset folder (nsm dataset build --out)")
+    from ..cliopts import add_data_option
+
+    add_data_option(p)
     p.add_argument("--out", required=True, help="run folder: checkpoint, model.pt, log.csv")
     p.add_argument("--epochs", type=int, default=epochs,
                    help=f"total epochs, resumed ones included (default {epochs})")
@@ -60,9 +62,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _train(args, run, cfg_cls, **extra) -> int:
-    from ..cliopts import run_training
+    from ..cliopts import data_option, run_training
 
-    cfg = cfg_cls(data=args.data, out=args.out, epochs=args.epochs, batch=args.batch,
+    cfg = cfg_cls(data=data_option(args.data), out=args.out, epochs=args.epochs, batch=args.batch,
                   lr=args.lr, seed=args.seed, threads=args.threads, resume=args.resume,
                   max_steps=args.max_steps, limit=args.limit, types=args.types,
                   model=args.model, **extra)

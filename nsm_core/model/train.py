@@ -4,7 +4,13 @@ A run folder RUN holds everything a later session needs:
 `encoder.npz` (PCA fitted on the train split at the start), `uv_frames.json` (the
 frames the maps live in), `checkpoint.pt` (written atomically after every epoch; a
 killed run resumes from it), `model.pt` (the latest weights for inference),
-`log.csv` (per epoch, every loss term on train and test) and `loss_curve.png`.
+`log.csv` (per epoch, every loss term on train and test), `loss_curve.png` and
+`data.json` (the dataset folders and their garment counts).
+
+Several dataset folders (`--data A --data B`, or `A,B`) train on the union of their
+train splits and test on the union of their test splits; each folder keeps its own
+split and its own map cache. The checkpoint records the folders, and a resume on others
+is refused like one with other settings.
 
 Determinism: the seed fixes the initial weights, and epoch e shuffles with its own
 generator seeded (seed, e), so a resumed run sees the same batches as an unbroken one.
@@ -24,6 +30,7 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -62,7 +69,8 @@ _FIXED = ("res", "seed", "m", "h", "whiten", "stitch_samples", "hidden", "slot_d
 class TrainConfig:
     """One training run. Lengths in cm; `epochs` is the total, counting resumed ones."""
 
-    data: str
+    # A dataset folder, a comma-separated list of them, or a list (`data_folders`).
+    data: str | list[str]
     out: str
     res: int = 64
     epochs: int = 40
@@ -101,6 +109,34 @@ class TrainConfig:
         d = asdict(self)
         d["channels"] = list(self.channels)
         return d
+
+
+class FolderMaps(MapDataset):
+    """The MapDatasets of several dataset folders as one, in folder order. Each folder
+    keeps its own cache files (garment ids may repeat across folders); everything
+    MapDataset derives from its items (γ, the normalisation, the batches, a rank's part)
+    spans them all."""
+
+    def __init__(self, parts: list[MapDataset]):
+        first = parts[0]
+        super().__init__(first.dataset, [r for p in parts for r in p.records], first.res,
+                         first.frames, first.k, first.reg)
+        self.parts = list(parts)
+        self._at = [(p, j) for p in self.parts for j in range(len(p))]
+
+    def origin(self, i: int) -> tuple[Any, Any]:
+        """(GarmentDataset, GarmentRecord) of item i."""
+        part, j = self._at[i]
+        return part.dataset, part.records[j]
+
+    def path(self, i: int) -> Path:
+        """Cache file of item i (in its own folder's cache)."""
+        part, j = self._at[i]
+        return part.path(j)
+
+    def _arrays(self, i: int) -> dict[str, np.ndarray]:
+        part, j = self._at[i]
+        return part._arrays(j)
 
 
 def _resolve_types(types: str | tuple[str, ...] | None) -> list[str] | None:
@@ -216,14 +252,19 @@ def plot_history(history: list[dict], path: Path) -> None:
     tmp.replace(path)
 
 
-def _load_checkpoint(path: Path, cfg: TrainConfig) -> dict:
-    """The checkpoint dict; ModelFileError when unreadable or made with other settings."""
+def _load_checkpoint(path: Path, cfg: TrainConfig, folders: list[str]) -> dict:
+    """The checkpoint dict; ModelFileError when unreadable or made with other settings
+    or on other dataset folders than `folders` (`folder_id`s)."""
+    from ..data.dataset import folders_changed
+
     ck = read_model_file(path, CHECKPOINT_FORMAT)
     old = ck.get("train_config")
     if not isinstance(old, dict):
         raise ModelFileError(path, "no train_config in the checkpoint")
     new = cfg.to_dict()
     diff = [f"{k}={old.get(k)!r} (now {new[k]!r})" for k in _FIXED if old.get(k) != new[k]]
+    if (changed := folders_changed(ck.get("data"), old.get("data"), folders)) is not None:
+        diff.append(changed)
     if diff:
         raise ModelFileError(path, "the checkpoint was made with other settings: "
                                    + ", ".join(diff) + "; use another --out or --no-resume")
@@ -243,25 +284,32 @@ def train(cfg: TrainConfig, progress: bool = True,
 
 def _train(cfg: TrainConfig, dist: Dist, progress: bool, say: Callable[[str], None]) -> dict:
     """`train` in one process of the run (`dist`: its rank, world and device)."""
-    from ..data import GarmentDataset
+    from ..data.dataset import folder_counts, open_datasets, select_records, write_folders
 
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     run = Path(cfg.out)
     run.mkdir(parents=True, exist_ok=True)
     reg = load_registry()
-    data = GarmentDataset(cfg.data)
+    datasets = open_datasets(cfg.data)
     types = _resolve_types(cfg.types)
-    train_recs, test_recs = data.records("train", types), data.records("test", types)
-    if not train_recs:
+    # Each folder keeps its own split: the union of the train splits is the training set.
+    splits = [(ds, select_records(ds, "train", types), select_records(ds, "test", types))
+              for ds in datasets]
+    counts = folder_counts(datasets, [tr for _, tr, _ in splits],
+                           [te for _, _, te in splits], say)
+    if not any(c["train"] for c in counts):
         raise ValueError(f"{cfg.data}: no accepted training garments")
 
     ck_path = run / "checkpoint.pt"
-    ck = _load_checkpoint(ck_path, cfg) if cfg.resume and ck_path.is_file() else None
+    ck = (_load_checkpoint(ck_path, cfg, [c["folder"] for c in counts])
+          if cfg.resume and ck_path.is_file() else None)
+    if dist.main:
+        write_folders(run, counts)
 
     def train_patterns():
         # PCA sees the training split only: test outlines must be new to it.
-        return (data.load(r, with_box=False).pattern for r in train_recs)
+        return (ds.load(r, with_box=False).pattern for ds, tr, _ in splits for r in tr)
 
     # Rank 0 decides what every rank reads (frames, encoder); the others wait for it.
     if dist.main:
@@ -269,8 +317,10 @@ def _train(cfg: TrainConfig, dist: Dist, progress: bool, say: Callable[[str], No
     dist.barrier()
     if not dist.main:
         frames = _read_frames(run / "uv_frames.json")
-    ds_train = MapDataset(data, train_recs, cfg.res, frames, cfg.stitch_samples, reg)
-    ds_test = MapDataset(data, test_recs, cfg.res, frames, cfg.stitch_samples, reg)
+    ds_train = FolderMaps([MapDataset(ds, tr, cfg.res, frames, cfg.stitch_samples, reg)
+                           for ds, tr, _ in splits])
+    ds_test = FolderMaps([MapDataset(ds, te, cfg.res, frames, cfg.stitch_samples, reg)
+                          for ds, _, te in splits])
     t0 = time.perf_counter()
     baked = (ds_train.build_cache(progress, dist.part(len(ds_train)))
              + ds_test.build_cache(progress, dist.part(len(ds_test))))
@@ -335,7 +385,7 @@ def _train(cfg: TrainConfig, dist: Dist, progress: bool, say: Callable[[str], No
         save_atomic({"format": CHECKPOINT_FORMAT, "version": VERSION, "epoch": epoch,
                      "model": model.state_dict(), "optimizer": opt.state_dict(),
                      "train_config": cfg.to_dict(), "decoder_config": model.config.to_dict(),
-                     "history": history, "slots": reg.slot_names}, ck_path)
+                     "history": history, "slots": reg.slot_names, "data": counts}, ck_path)
         save_decoder(model, run / "model.pt", reg.slot_names, epoch)
 
     spec = Epochs(
@@ -355,7 +405,8 @@ def _train(cfg: TrainConfig, dist: Dist, progress: bool, say: Callable[[str], No
         atomic_write_text(run / "train_config.json",
                           json.dumps(cfg.to_dict(), indent=1) + "\n")
     dist.barrier()  # no rank leaves (and tears the group down) before rank 0 has written
-    return {"epochs": len(history), "history": history, "run": str(run), "rank": dist.rank}
+    return {"epochs": len(history), "history": history, "run": str(run), "rank": dist.rank,
+            "folders": counts}
 
 
 def load_run(run: str | os.PathLike) -> tuple[Decoder, PCAEncoder, dict[str, SlotFrame]]:

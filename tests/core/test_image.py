@@ -158,7 +158,7 @@ def test_missing_renders_tell_the_command(tmp_path, tiny_dataset, capsys):
     ds = GarmentDataset(tmp_path / "d")
     recs = ds.records()
     write_render(render_file(ds.root, recs[0].id), fake_views(0))
-    s = ImageSet(ds, recs, nsm_encoder()[0], res=64)
+    s = ImageSet([(ds, recs)], nsm_encoder()[0], res=64)
     assert len(s) == 1 and len(s.missing) == len(recs) - 1
     x, g = next(s.train_batches(4, epoch_generator(0, 0)))
     assert x.shape == (1, 3, 64, 64) and g.shape == (1, 130)
