@@ -13,12 +13,14 @@ spikes at hems and outlines, and with normals that do not crease at closed seams
 - **Spike repair** (`repair_spikes`): a draped garment stretches its pattern only a few
   per cent, so a vertex whose edges are all far longer in 3D than in the 2D pattern is a
   decoder outlier (typically an outline vertex read from an extrapolated map). It is put
-  back where the affine fit of its sound neighbours (3D against pattern cm) puts it.
+  back where the affine fit of its sound neighbours (3D against pattern cm) puts it. What
+  that leaves too long for the max-edge rule (a region stretched as a whole, with no sound
+  neighbours to rebuild from) is strain-limited: its edges are shortened to the rule.
 - **Normals** (`smooth_normals`): area-weighted face normals summed over every group of
   coincident seam vertices, so both sides of a closed seam shade alike.
 
-Everything works on flat arrays (no mesh adjacency to build), so it costs about a
-millisecond per live mesh.
+Everything works on flat arrays (no mesh adjacency to build), so it costs about two
+milliseconds per live mesh (`benchmarks/clearance.py`).
 """
 
 from __future__ import annotations
