@@ -319,9 +319,11 @@ def render_v2(root: Path) -> str:
     lines += [
         "", "## Reproduce and scale out", "", "```bash",
         (f".venv/bin/nsm dataset build --out {root.relative_to(REPO)} --space all "
-        f"--gpg-templates DIR --per-type 170 --types base --workers 2"),
-        (f".venv/bin/nsm dataset build --out {root.relative_to(REPO)} --space all "
-        f"--gpg-templates DIR --per-type 20 --types unseen --workers 2"), "```", "",
+        f"--gpg-templates DIR --types all --per-type 170 --unseen-per-type 20 --workers 2"),
+        "```", "",
+        ("Each (space, type) cell fills to its target — 170 per base type and space (510 a "
+        "type), 20 per unseen type and space (60) — the cell furthest from its target first."),
+        "",
         ("`DIR` is the folder of the Korosteleva parametrised templates (the repository ships "
         "none of them). Runs resume. On a Dask cluster, start a scheduler and workers "
         "(`dask scheduler`, then `dask worker tcp://HOST:8786 --nthreads 1` on each machine, "

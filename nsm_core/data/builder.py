@@ -37,7 +37,8 @@ MAX_SHARDS_PER_TYPE = 400  # a type whose drapes keep failing must not loop fore
 
 @dataclass
 class BuildPlan:
-    """What to build: `per_type` accepted garments of each type in `types`."""
+    """What to build: `per_type` accepted garments of each type in `types` (with `spaces`:
+    of each (space, type) cell); an unseen type takes `unseen_per_type` when it is set."""
 
     out: Path
     types: list[str]
@@ -51,11 +52,25 @@ class BuildPlan:
     profile: str = "v1"  # drape profile (`drape.profiles`)
     gpg_root: str | None = None  # Korosteleva template folder, for the gpg space
     scheduler: str | None = None  # Dask scheduler address; None: a local process pool
+    unseen_per_type: int | None = None  # the unseen types' target; None: per_type
 
     @property
     def cells(self) -> list[tuple[str, str]]:
-        """(space, type) pairs to fill, each to `per_type` accepted garments."""
+        """(space, type) pairs to fill, each to `target(type)` accepted garments."""
         return [(sp, t) for sp in (self.spaces or ["v1"]) for t in self.types]
+
+    def target(self, garment_type: str) -> int:
+        """Accepted garments wanted of `garment_type` per cell."""
+        from ..templates import UNSEEN_TYPES
+
+        if self.unseen_per_type is not None and garment_type in UNSEEN_TYPES:
+            return self.unseen_per_type
+        return self.per_type
+
+    @property
+    def target_total(self) -> int:
+        """Accepted garments wanted over all cells."""
+        return sum(self.target(t) for _, t in self.cells)
 
 
 class _InlinePool:
@@ -256,6 +271,8 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
     cells = plan.cells
     key = (lambda sp, t: f"{sp}/{t}") if v2 else (lambda sp, t: t)
     record = {**settings, "per_type": plan.per_type, "types": plan.types}
+    if plan.unseen_per_type is not None:
+        record["unseen_per_type"] = plan.unseen_per_type
     if v2:
         record["spaces"] = sorted(set(old.get("spaces", [])) | set(plan.spaces or []))
     info_path.write_text(json.dumps(record, indent=1))
@@ -272,10 +289,11 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
         else:
             why = r.reason.split(":")[0]
             rejected[why] = rejected.get(why, 0) + 1
-    target_total = plan.per_type * len(cells)
+    target_total = plan.target_total
+    want = {key(*c): plan.target(c[1]) for c in cells}
 
     def done_total() -> int:
-        return sum(min(a, plan.per_type) for a in accepted.values())
+        return sum(min(a, want[kk]) for kk, a in accepted.items())
 
     def summary() -> str:
         rej = sum(rejected.values())
@@ -292,13 +310,13 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
         best, best_share = None, None
         for kk in accepted:
             expect = accepted[kk] + inflight_count[kk] * plan.shard_size * 0.8
-            if expect >= plan.per_type:
+            if expect >= want[kk]:
                 continue
             while next_k[kk] in done_shards[kk]:
                 next_k[kk] += 1
             if next_k[kk] >= MAX_SHARDS_PER_TYPE:
                 continue
-            share = expect / plan.per_type
+            share = expect / want[kk]
             if best is None or share < best_share:
                 best, best_share = kk, share
         return best

@@ -19,6 +19,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--per-type", type=int, required=True, help="accepted garments per type")
     b.add_argument("--types", default="base",
                    help="base | unseen | all | a comma-separated list of types")
+    b.add_argument("--unseen-per-type", type=int, default=None,
+                   help="accepted garments per unseen type (default --per-type), so one "
+                        "--types all build fills both to their own targets")
     b.add_argument("--workers", type=int, default=2)
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--edge-length", type=float, default=1.5, help="box-mesh edge length, cm")
@@ -65,8 +68,8 @@ def cmd_build(args: argparse.Namespace) -> int:
                      args.per_type, args.seed,
                      args.workers, args.edge_length, args.sim_seconds, args.shard_size,
                      spaces=spaces, profile=profile, gpg_root=args.gpg_templates,
-                     scheduler=args.scheduler)
-    bar = tqdm(total=plan.per_type * len(plan.cells), desc="dataset", unit="garment")
+                     scheduler=args.scheduler, unseen_per_type=args.unseen_per_type)
+    bar = tqdm(total=plan.target_total, desc="dataset", unit="garment")
 
     def progress(done: int, total: int, summary: str) -> None:
         bar.n = done

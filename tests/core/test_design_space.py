@@ -183,6 +183,17 @@ def test_v2_build_fills_each_space_and_reports_it(tmp_path, monkeypatch):
                             profile="v1"))
 
 
+def test_unseen_types_fill_to_their_own_target(tmp_path, monkeypatch):
+    monkeypatch.setattr(builder_mod, "simulate_garment", _fake_simulate)
+    unseen = T.UNSEEN_TYPES[0]
+    plan = BuildPlan(tmp_path, ["tee", unseen], per_type=4, workers=1, shard_size=2,
+                     spaces=["own"], profile="v2", unseen_per_type=2)
+    assert plan.target("tee") == 4 and plan.target(unseen) == 2 and plan.target_total == 6
+    result = run_build(plan)
+    assert result["accepted"] == {"own/tee": 4, f"own/{unseen}": 2}
+    assert json.loads((tmp_path / "build.json").read_text())["unseen_per_type"] == 2
+
+
 def _shard_content(path):
     with np.load(path) as z:
         meta = json.loads(z["meta"].tobytes().decode())
