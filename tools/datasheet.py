@@ -352,10 +352,17 @@ def render_v2(root: Path) -> str:
         lines.append(f"| all | {len(every)} | "
                      f"{np.median([g['longer_cm'] for g in every]):.3f} | "
                      f"{np.median([g['finer_cm'] for g in every]):.3f} |")
-        lines += ["", ("Target: median ≤ 0.3 cm. Running on is within it: the drapes are at "
-                       "rest. The finer mesh is not: dresses and skirts fold differently at "
-                       "another resolution (the folds are a valid answer, not the only one), "
-                       "which no accuracy figure against these drapes can beat."), ""]
+        longer = float(np.median([g["longer_cm"] for g in every]))
+        finer = float(np.median([g["finer_cm"] for g in every]))
+        worst = max(max(g["longer_cm"], g["finer_cm"]) for g in every)
+        verdict = ("both medians are within it" if max(longer, finer) <= 0.3 else
+                   f"running on is {'within' if longer <= 0.3 else 'outside'} it, the finer "
+                   f"mesh {'within' if finer <= 0.3 else 'outside'}")
+        lines += ["", (f"Target: median ≤ 0.3 cm: {verdict} (worst single garment "
+                       f"{worst:.3f} cm). The pre-drape seeds the folds on its own coarse "
+                       "mesh, the same at either fine resolution, so the finer drape keeps "
+                       "them (the previous profile's finer median was 0.44 cm, dresses "
+                       "0.74–0.92: they folded differently at each resolution)."), ""]
     return "\n".join(lines)
 
 
