@@ -365,8 +365,9 @@ def _pants(band: bool) -> Callable[[dict], Built]:
 
 def _skirt_gores(p: dict, fracs: list[float]) -> list[C.GoreShape]:
     """Gores for an n-panel skirt: every seam tapers and flares by the same amount, so
-    all side seams match whatever the panel widths."""
-    n = len(fracs)
+    all side seams match whatever the panel widths. `fracs` are the gores' shares of the
+    girth; a 2-panel skirt passes one gore ([0.5]) that makes both its front and back."""
+    n = round(len(fracs) / sum(fracs))  # panels around the body: each has two side seams
     hip, waist = p["hip_girth"], p["waist_girth"]
     t = (hip - waist) / (2 * n)
     s = (p["flare"] - 1) * hip / (2 * n)

@@ -178,7 +178,10 @@ def test_pointnet_and_image_sets_span_several_folders(tiny_dataset, tmp_path):
     (other / SHARDS[0]).symlink_to((tiny_dataset.root / SHARDS[0]).resolve())
     ds2 = GarmentDataset(other)
     types = resolve_types(TYPES)
-    n1, n2 = (len(d.records("train", types)) for d in (tiny_dataset, ds2))
+    # Fresh instances, as the trainer opens them: the session's tiny_dataset cached its
+    # split before other tests' fixtures changed TRAIN_SHARE.
+    n1, n2 = (len(d.records("train", types))
+              for d in (GarmentDataset(tiny_dataset.root), ds2))
     run = tmp_path / "run"
     out = train_pointnet(PointNetTrainConfig(
         data=[str(tiny_dataset.root), str(other)], out=str(run), epochs=1, points=256,
