@@ -390,9 +390,7 @@ def _grid_moves(v: np.ndarray, clearance: float, band: float, sdf: GridField,
     w = _trilinear_weights(np.take(t, core, axis=0).astype(np.float32))
     d = np.einsum("mk,mk->m", np.take(cells.tables[0], ccell, axis=0), w
                   ).astype(np.float64) + beyond[core]
-    rep.inside_before = int((d < 0).sum())
-    rep.close_before = int((d < clearance).sum())
-    if rep.close_before == 0:
+    if not _count_close(d, clearance, rep):
         return None
     need = remap_distance(d, clearance, band) - d  # 0 beyond the band
     pushed = np.nonzero(need > 0)[0]
@@ -426,6 +424,14 @@ def _grid_moves(v: np.ndarray, clearance: float, band: float, sdf: GridField,
     return sel, np.take(v, sel, axis=0), step, _unit(g), d
 
 
+def _count_close(d: np.ndarray, clearance: float, rep: SafetyReport) -> bool:
+    """Fill `rep`'s before-counts from signed distances `d` (N,) cm; True when any vertex
+    is closer than `clearance` (the net has work to do)."""
+    rep.inside_before = int((d < 0).sum())
+    rep.close_before = int((d < clearance).sum())
+    return rep.close_before > 0
+
+
 def push_clear(vertices: np.ndarray, clearance: float = CLEARANCE_CM, sdf=None,
                band: float = BAND_CM, report: SafetyReport | None = None) -> np.ndarray:
     """Vertices (V, 3) cm moved so that every one is ≥ `clearance` cm outside the body.
@@ -452,9 +458,7 @@ def push_clear(vertices: np.ndarray, clearance: float = CLEARANCE_CM, sdf=None,
         idx, start, step, g, d = moved
     else:
         d = sdf(v)
-        rep.inside_before = int((d < 0).sum())
-        rep.close_before = int((d < clearance).sum())
-        if rep.close_before == 0:
+        if not _count_close(d, clearance, rep):
             return v
         step = remap_distance(d, clearance, band) - d  # 0 beyond the band
         idx = np.nonzero(step > 0)[0]

@@ -40,11 +40,13 @@ def rest_frames(box: BoxMesh) -> tuple[np.ndarray, np.ndarray]:
     return np.linalg.inv(d), area
 
 
-def predrape(box: BoxMesh, body, cfg, progress=None, cancel=None) -> np.ndarray:
+def predrape(box: BoxMesh, body, cfg, progress=None, cancel=None,
+             signed_distance: MeshSignedDistance | None = None) -> np.ndarray:
     """Drape the coarse `box` on `body` (trimesh, cm) for `cfg.pre_seconds` with VBD.
 
     `cfg` is a `sim.DrapeConfig` (its `pre_*` fields, density, friction); returns
-    positions (N, 3) float64 cm. `progress(fraction, message)` per frame; raises
+    positions (N, 3) float64 cm; `signed_distance` the body's, when the caller has it.
+    `progress(fraction, message)` per frame; raises
     DrapeCancelled when `cancel()` turns True. Raises FloatingPointError when the
     solve produced non-finite positions (the caller starts from the placement instead).
     """
@@ -52,7 +54,7 @@ def predrape(box: BoxMesh, body, cfg, progress=None, cancel=None) -> np.ndarray:
     import newton
     import warp as wp
 
-    sdf = MeshSignedDistance.from_trimesh(body)
+    sdf = signed_distance or MeshSignedDistance.from_trimesh(body)
     start, _ = push_outside(box.vertices.copy(), sdf, cfg.pre_particle_radius)
     b = newton.ModelBuilder(up_axis=newton.Axis.Y)
     with contextlib.redirect_stdout(io.StringIO()):

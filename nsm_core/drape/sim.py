@@ -314,7 +314,8 @@ def drape_pattern(pattern: SewingPattern, body=None, init_mesh=None,
     main_progress = progress
     if start is None and cfg.pre_seconds > 0:
         t0 = time.perf_counter()
-        start = _predraped_start(pattern, box, body, cfg, progress, cancel)
+        start = _predraped_start(pattern, box, body, cfg, progress, cancel,
+                                 sdf if isinstance(sdf, MeshSignedDistance) else None)
         pre_timings = {"predrape_s": time.perf_counter() - t0,
                        "predrape_ok": float(start is not None)}
         if start is not None:
@@ -343,8 +344,8 @@ def _progress_span(progress: ProgressCallback | None, lo: float, hi: float
 
 
 def _predraped_start(pattern: SewingPattern, box: BoxMesh, body, cfg: DrapeConfig,
-                     progress: ProgressCallback | None, cancel: CancelCallback | None
-                     ) -> np.ndarray | None:
+                     progress: ProgressCallback | None, cancel: CancelCallback | None,
+                     sdf: MeshSignedDistance | None = None) -> np.ndarray | None:
     """Fine start positions (N, 3) cm from a coarse VBD pre-drape, or None (start from
     the placement) when the coarse mesh or its solve fails."""
     from .predrape import predrape
@@ -353,7 +354,7 @@ def _predraped_start(pattern: SewingPattern, box: BoxMesh, body, cfg: DrapeConfi
     try:
         coarse = build_box_mesh(pattern, edge_length=cfg.pre_edge)
         pos = predrape(coarse, body, cfg, progress=_progress_span(progress, 0.0, _PRE_SHARE),
-                       cancel=cancel)
+                       cancel=cancel, signed_distance=sdf)
     except (ValueError, RuntimeError, FloatingPointError):
         return None
     return init_from_readout(box, readout_from_box(coarse, pos))

@@ -59,7 +59,7 @@ def test_predrape_folds_a_flared_skirt_that_style3d_leaves_as_a_fan(body):
 def test_drape_pattern_runs_the_predrape_as_a_stage(body, monkeypatch):
     calls = []
 
-    def fake(coarse, body_, cfg, progress=None, cancel=None):
+    def fake(coarse, body_, cfg, progress=None, cancel=None, signed_distance=None):
         calls.append(coarse.edge_length)
         for f in (0.5, 1.0):
             progress(f, "folding")
