@@ -41,7 +41,8 @@ def rest_frames(box: BoxMesh) -> tuple[np.ndarray, np.ndarray]:
 
 
 def predrape(box: BoxMesh, body, cfg, progress=None, cancel=None,
-             signed_distance: MeshSignedDistance | None = None) -> np.ndarray:
+             signed_distance: MeshSignedDistance | None = None, replay: bool = True
+             ) -> np.ndarray:
     """Drape the coarse `box` on `body` (trimesh, cm) for `cfg.pre_seconds` with VBD.
 
     `cfg` is a `sim.DrapeConfig` (its `pre_*` fields, density, friction); returns
@@ -49,6 +50,8 @@ def predrape(box: BoxMesh, body, cfg, progress=None, cancel=None,
     `progress(fraction, message)` per frame; raises
     DrapeCancelled when `cancel()` turns True. Raises FloatingPointError when the
     solve produced non-finite positions (the caller starts from the placement instead).
+    `replay`: run frames from a captured Warp graph (the same kernels in the same order,
+    so the same positions bit for bit, without Python's per-launch cost).
     """
     init_warp()
     import newton
@@ -93,20 +96,57 @@ def predrape(box: BoxMesh, body, cfg, progress=None, cancel=None,
     s0, s1, control = model.state(), model.state(), model.control()
     dt = 1.0 / cfg.fps / cfg.pre_substeps
     n_frames = max(1, int(round(cfg.pre_seconds * cfg.fps)))
-    for f in range(n_frames):
-        if cancel is not None and cancel():
-            raise DrapeCancelled("drape cancelled")
+
+    def advance(s0, s1):
         pipeline.collide(s0, contacts)
         for _ in range(cfg.pre_substeps):
             s0.clear_forces()
             solver.step(s0, s1, control, contacts, dt)
             s0, s1 = s1, s0
+        return s0, s1
+
+    graphs: dict[int, object] = {}  # one per state that starts a frame (odd substeps swap)
+    for f in range(n_frames):
+        if cancel is not None and cancel():
+            raise DrapeCancelled("drape cancelled")
+        # The first frame runs plainly: VBD sizes its contact buffers on its first step.
+        graph = _frame_graph(wp, model.device, graphs, s0, lambda: advance(s0, s1)) \
+            if replay and f > 0 else None
+        if graph is None:
+            s0, s1 = advance(s0, s1)
+        else:
+            wp.capture_launch(graph)
+            if cfg.pre_substeps % 2:
+                s0, s1 = s1, s0
         if progress is not None:
             progress((f + 1) / n_frames, f"folding: t={(f + 1) / cfg.fps:.2f}s")
     pos = s0.particle_q.numpy().astype(np.float64) / CM
     if not np.isfinite(pos).all():
         raise FloatingPointError("the pre-drape produced non-finite positions")
     return pos
+
+
+def _frame_graph(wp, device, graphs: dict[int, object], state, record):
+    """The captured graph of one frame starting at `state` (recorded by calling `record()`
+    under a Warp capture, which records without running), or None when this Warp or
+    device cannot capture it (the frame then runs plainly)."""
+    key = id(state)
+    if key not in graphs:
+        try:
+            wp.capture_begin(device=device)
+        except (RuntimeError, TypeError, ValueError):
+            graphs[key] = None
+            return None
+        recorded = False
+        try:
+            record()
+            recorded = True
+        except (RuntimeError, ValueError, TypeError):
+            pass  # something in the frame cannot be captured: it runs plainly
+        finally:
+            graph = wp.capture_end(device=device)  # closed whatever happened
+        graphs[key] = graph if recorded else None
+    return graphs[key]
 
 
 __all__ = ["predrape", "rest_frames"]

@@ -56,6 +56,17 @@ def test_predrape_folds_a_flared_skirt_that_style3d_leaves_as_a_fan(body):
     assert box.vertices[:, 1].max() - folded[:, 1].max() < 5.0
 
 
+@pytest.mark.parametrize("substeps", [4, 5])  # even: one graph; odd: one per start state
+def test_replayed_frames_give_the_plain_solve_bit_for_bit(body, substeps):
+    cfg, _ = drape_settings("v2")
+    cfg = dataclasses.replace(cfg, pre_seconds=0.2, pre_substeps=substeps)
+    box = build_box_mesh(skirt_pattern(**FLARED), edge_length=6.0)
+    plain = predrape(box, body, cfg, replay=False)
+    replayed = predrape(box, body, cfg, replay=True)
+    assert not np.allclose(plain, box.vertices, atol=0.5)  # it moved: frames did run
+    np.testing.assert_array_equal(replayed, plain)
+
+
 def test_drape_pattern_runs_the_predrape_as_a_stage(body, monkeypatch):
     calls = []
 
