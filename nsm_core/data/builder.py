@@ -240,12 +240,18 @@ class _DaskPool:
         return self.executor.submit(fn, *args)
 
 
+STOP_FILE = "STOP"
+"""A file of this name in the output folder stops a build once the shards in flight are
+written (nothing half-draped is lost); the build removes it when it stops."""
+
+
 def run_build(plan: BuildPlan, progress=None) -> dict:
     """Build (or continue) the dataset; returns accepted/rejected counts per type.
 
     `progress(accepted_total, target_total, summary: str)` is called after each shard.
     With `plan.spaces` each (space, type) cell fills to `per_type`; results are keyed
     "space/type" then. The shards are the same whichever executor runs them.
+    `stopped` is True when a `STOP_FILE` ended it early.
     """
     plan.out.mkdir(parents=True, exist_ok=True)
     v2 = plan.spaces is not None
@@ -328,7 +334,8 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
         if isinstance(pool, _DaskPool):
             n_slots = max(1, sum(pool.client.nthreads().values()))
         while True:
-            while len(inflight) < n_slots:
+            stopping = (plan.out / STOP_FILE).exists()
+            while not stopping and len(inflight) < n_slots:
                 kk = pick()
                 if kk is None:
                     break
@@ -354,4 +361,6 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
                         rejected[why] = rejected.get(why, 0) + 1
             if progress:
                 progress(done_total(), target_total, summary())
-    return {"accepted": accepted, "rejected": rejected}
+    if stopping:
+        (plan.out / STOP_FILE).unlink(missing_ok=True)  # the next run goes on
+    return {"accepted": accepted, "rejected": rejected, "stopped": stopping}

@@ -14,7 +14,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     """Register `nsm dataset ...`."""
     p = sub.add_parser("dataset", help="build and inspect the draped-garment dataset")
     ds = p.add_subparsers(dest="dataset_command", required=True)
-    b = ds.add_parser("build", help="sample, drape and store garments (resumable)")
+    b = ds.add_parser("build", help="sample, drape and store garments (resumable)",
+                      epilog="To stop without losing drapes in flight: create a file named "
+                             "STOP in the --out folder; the build writes the shards it is "
+                             "draping, removes the file and exits. The same command resumes.")
     b.add_argument("--out", required=True)
     b.add_argument("--per-type", type=int, required=True, help="accepted garments per type")
     b.add_argument("--types", default="base",
@@ -52,7 +55,7 @@ def cmd_build(args: argparse.Namespace) -> int:
 
     from ..errors import NSMError
     from ..templates.space import resolve_spaces
-    from .builder import BuildPlan, run_build
+    from .builder import STOP_FILE, BuildPlan, run_build
 
     try:
         spaces = resolve_spaces(args.space) if args.space else None
@@ -83,6 +86,9 @@ def cmd_build(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     bar.close()
+    if result.get("stopped"):
+        print(f"stopped on request ({STOP_FILE} in {plan.out}) after the shards in flight; "
+              "the same command goes on from here", file=sys.stderr)
     print(json.dumps(result))
     return 0
 

@@ -110,7 +110,7 @@ def predrape(box: BoxMesh, body, cfg, progress=None, cancel=None,
         if cancel is not None and cancel():
             raise DrapeCancelled("drape cancelled")
         # The first frame runs plainly: VBD sizes its contact buffers on its first step.
-        graph = _frame_graph(wp, model.device, graphs, s0, lambda: advance(s0, s1)) \
+        graph = _frame_graph(wp, model.device, graphs, s0, lambda a=s0, b=s1: advance(a, b)) \
             if replay and f > 0 else None
         if graph is None:
             s0, s1 = advance(s0, s1)

@@ -14,7 +14,7 @@ from .sdf import SignedDistance
 class QualityThresholds:
     """Limits of the filter (cm, or ratios)."""
 
-    max_top_drop: float = 10.0  # cm the top 5 % of the garment may sink
+    max_top_drop: float = 10.0  # cm the top 5 % of the garment (hoods aside) may sink
     top_share: float = 0.05  # share of vertices (highest at the start) that form the top
     penetration_depth: float = 0.5  # cm below the body surface that counts as inside
     max_penetrating_share: float = 0.02  # share of vertices allowed inside the body
@@ -45,6 +45,18 @@ class QualityReport:
 
     def __bool__(self) -> bool:
         return self.accepted
+
+
+def _top_vertices(box: BoxMesh, ref: np.ndarray, share: float) -> np.ndarray:
+    """Indices of the `share` highest vertices of `ref` (N, 3) cm, hood panels left out:
+    a hood placed up over the head settles onto its crown by 10-15 cm while the garment
+    hangs where it should (9 of the first 60 hooded v2 drapes were rejected as slid)."""
+    hood = np.array(["hood" in n.lower() for n in box.panel_names], dtype=bool)
+    cand = np.flatnonzero(~hood[box.panel_id]) if len(hood) and len(ref) else np.arange(len(ref))
+    if len(cand) == 0:  # a lone hood: its own top then
+        cand = np.arange(len(ref))
+    k = max(1, int(round(share * len(cand))))
+    return cand[np.argsort(-ref[cand, 1], kind="stable")[:k]]
 
 
 def edge_stretch(box: BoxMesh, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -93,8 +105,7 @@ def check_drape(box: BoxMesh, positions: np.ndarray, reference: np.ndarray | Non
     fig["stretch_p99"] = float(np.percentile(stretch, 99)) if len(stretch) else 1.0
     fig["stretch_max"] = float(stretch.max()) if len(stretch) else 1.0
     fig["seam_gap_cm"] = seam_gap(box, pos)
-    k = max(1, int(round(th.top_share * len(pos))))
-    top = np.argsort(-ref[:, 1], kind="stable")[:k]
+    top = _top_vertices(box, ref, th.top_share)
     fig["top_drop_cm"] = float(np.mean(ref[top, 1] - pos[top, 1]))
     if signed_distance is not None:
         d = np.asarray(signed_distance(pos), dtype=np.float64).reshape(-1)

@@ -58,6 +58,24 @@ def test_interrupted_build_resumes_without_duplicates(tmp_path, monkeypatch):
         run_build(BuildPlan(tmp_path, ["tee"], 6, workers=1, shard_size=3))
 
 
+def test_a_stop_file_ends_the_build_after_the_shards_in_flight(tmp_path, monkeypatch):
+    monkeypatch.setattr(builder_mod, "simulate_garment", _fake_simulate)
+    plan = BuildPlan(tmp_path, ["tee"], per_type=6, workers=1, shard_size=2)
+    calls = []
+
+    def stop_after_one(done, total, summary):
+        calls.append(done)
+        if len(calls) == 2:  # one shard written: ask the build to stop
+            (tmp_path / builder_mod.STOP_FILE).touch()
+
+    result = run_build(plan, stop_after_one)
+    assert result["stopped"] is True
+    assert len(list(tmp_path.glob("shard_*.npz"))) == 1
+    assert not (tmp_path / builder_mod.STOP_FILE).exists()  # the next run is not stopped
+    result = run_build(plan)
+    assert result["stopped"] is False and result["accepted"] == {"tee": 6}
+
+
 def test_split_puts_the_last_tenth_in_test(tmp_path, monkeypatch):
     monkeypatch.setattr(builder_mod, "simulate_garment", _fake_simulate)
     run_build(BuildPlan(tmp_path, ["tee"], per_type=20, workers=1, shard_size=4))
