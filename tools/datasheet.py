@@ -123,9 +123,9 @@ RULES_V2 = [
     ("stretch", "p99 of edge length ÷ 2D rest length ≤ 1.3"),
     ("no self-crossing", ("at most 20 triangle pairs (not sharing a vertex) pass through each "
                          "other; every drape runs with Style3D cloth self-contact on")),
-    ("not slid down", "the top 5 % of the garment sank at most 10 cm (hood panels left "
-                      "out: a hood placed up settles 10-15 cm onto the head's crown; from "
-                      "session 7, earlier hooded records rejected for it stay rejected)"),
+    ("not slid down", ("the top 5 % of the garment sank at most 10 cm (hood panels left "
+                       "out: a hood placed up settles 10-15 cm onto the head's crown; from "
+                       "session 7, earlier hooded records rejected for it stay rejected)")),
     ("seams closed", "p99 excess length of seam edges ≤ 1 cm"),
     ("outside the body", "≤ 2 % of vertices more than 0.5 cm inside the body"),
     ("not exploded", "finite positions, no vertex travelled more than 150 cm"),

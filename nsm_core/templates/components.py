@@ -508,6 +508,9 @@ def _outseam(total: float, hip_depth: float, bulge: float) -> list[Point]:
     return [pt(-beta, y1), pt(-0.25 * beta, y2)]
 
 
+LEG_SPREAD_CM = 12.0  # how much further apart legs that widen may be laid (cm)
+
+
 def legs(p: P, waist_w: float, top_y: float) -> list[Piece]:
     """Four pant-leg pieces (front/back × right/left) hanging from `top_y` (cm).
 
@@ -540,7 +543,13 @@ def legs(p: P, waist_w: float, top_y: float) -> list[Piece]:
         qcurves = {("crotch", "c_waist"): [crotch_c], ("i_hem", "crotch"): [in_c]}
         if out_ctrl:
             qcurves[("s_waist", "s_hem")] = out_ctrl
-        side_x = cx + 1.0  # keeps the two legs' crotch points apart when laid flat
+        # The crotch points lie 1 cm off the centre line. Legs that widen below the crotch
+        # reach past it: the two legs' panels, welded along the inseams midway between
+        # front and back, then start crossing each other, which the drape never undoes
+        # (v2 jumpsuits with 90-250 crossing pairs, "not at rest"). Such legs are laid
+        # further apart, by at most LEG_SPREAD_CM so the centre seams stay closable.
+        inner = max([v[0] for v in q.values()] + [c[0] for cs in qcurves.values() for c in cs])
+        side_x = cx + 1.0 + float(np.clip(inner - cx, 0.0, LEG_SPREAD_CM))
         for side, sx, rot, loop in (("R", -1.0, rot_r, loop_r), ("L", 1.0, rot_l, loop_l)):
             def world(v: Point, sx: float = sx, side_x: float = side_x) -> Point:
                 return pt(sx * (side_x - v[0]), top_y + v[1])

@@ -173,6 +173,38 @@ def test_placement_around_body():
                 assert pts[:, 2].max() < 0, (t, panel.name)
 
 
+@pytest.mark.parametrize("garment_type", ["pants_straight_sides", "jumpsuit"])
+def test_wide_legs_are_laid_apart(garment_type, monkeypatch):
+    """Legs that widen below the crotch reach past the centre line; laid as narrow legs are,
+    the two legs' panels start crossing (the drape never untangles them): they are laid
+    further apart (by at most LEG_SPREAD_CM, so the centre seams stay closable and the
+    seam-gap rule of `_check_pattern` holds), and legs that do not widen stay put."""
+    from nsm_core.drape.boxmesh import build_box_mesh
+    from nsm_core.drape.selfcheck import self_intersections
+    from nsm_core.templates import components
+
+    legs = ("Lfront", "Rfront", "Lback", "Rback")
+
+    def crossings(p) -> int:
+        box = build_box_mesh(p, edge_length=4.0)
+        on = np.isin(box.face_panel, [box.panel_names.index(n) for n in legs])
+        return self_intersections(box.vertices, box.faces[on])
+
+    def gap(p) -> float:
+        return p.panels["Lfront"].translation[0] - p.panels["Rfront"].translation[0]
+
+    wide = {"leg_width": 33.0, "front_crotch": 4.0, "back_crotch": 8.0}  # hem > crotch
+    narrow = {"leg_width": T.param_space(garment_type, "own")["leg_width"][0]}
+    laid = {k: T.build(garment_type, v) for k, v in (("wide", wide), ("narrow", narrow))}
+    monkeypatch.setattr(components, "LEG_SPREAD_CM", 0.0)  # as they were laid before
+    before = {k: T.build(garment_type, v) for k, v in (("wide", wide), ("narrow", narrow))}
+    assert crossings(before["wide"]) > 20
+    assert crossings(laid["wide"]) <= crossings(before["wide"]) / 20  # jumpsuits: 119 -> 2
+    assert gap(laid["wide"]) > gap(before["wide"]) + 10.0
+    _check_pattern(laid["wide"])
+    assert gap(laid["narrow"]) == gap(before["narrow"])
+
+
 def _panel_cloud(panel):
     """Outline and interior grid points of a panel, placed in 3D (N, 3) cm."""
     from matplotlib.path import Path as MPath
