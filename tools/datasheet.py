@@ -216,6 +216,26 @@ _FOLD_STUDY = [
      "panel's against 0.95, a test checks it), and the fine Style3D drape keeps them.")]
 
 
+_REJECT_STUDY = [
+    ("Why the low cells reject (session 7 probes on rejected records, redraped with the same "
+     "profile). *Hooded types, \"not at rest\"*: the hood halves and the chest under them "
+     "keep 7-25 % of the vertices moving at 6-12 cm/s from 1 s on; with cloth self-contact "
+     "off the same drape is still by 1 s, so it is self-contact chatter, mostly where a "
+     "large hood (`hood_depth` above ~7 cm fails most) collapses into layers around the "
+     "neck; 100 instead of 40 PCG iterations from the start let one such drape rest by "
+     "2.5 s, switching to 100 at 3 s did not (kept as is: a profile change). *Hooded types, "
+     "\"slid down\"*: false rejects: the top 5 % of a hooded garment is its hood, placed up, "
+     "whose crown settles 10-15 cm onto the head while the garment hangs right; the rule "
+     "now leaves hood panels out. *Jumpsuits and pants with legs that widen*: laid as "
+     "narrow legs, the two legs' panels (welded along the inseams midway between front and "
+     "back) started crossing, 90-250 pairs before the first step in the tangled rejects and "
+     "> 20 pairs in 57 % of own-space pants/jumpsuit designs; such legs are now laid up to "
+     "12 cm further apart (12 % left above 20 pairs; the cap keeps the centre seams' start "
+     "gap under 45 cm, wider spreads left those seams open). The three redrawn rejects came "
+     "out with 0 crossing pairs but still not at rest or just over-stretched (p99 1.34): "
+     "the palazzo-wide legs hang in layers that chatter as the hoods do.")]
+
+
 def _profile_lines(build: dict) -> list[str]:
     """Markdown bullets: the simulation settings the build recorded in its build.json."""
     sim = build.get("drape", {}).get("sim")
@@ -315,6 +335,7 @@ def render_v2(root: Path) -> str:
     si = np.array([r.stats.get("self_intersections", 0.0) for r in acc])
     rest = np.array([r.stats.get("moving_share", np.nan) for r in acc])
     if len(acc):
+        lines += ["", *_REJECT_STUDY]
         lines += ["", (f"Accepted drapes: self-crossing triangle pairs max {si.max():.0f}, "
                       f"median {np.median(si):.0f}; share of vertices still moving at the end "
                       f"max {np.nanmax(rest):.1%}, median {np.nanmedian(rest):.1%}.")]
