@@ -33,6 +33,11 @@ from .shards import (
 
 logger = logging.getLogger(__name__)
 MAX_SHARDS_PER_TYPE = 400  # a type whose drapes keep failing must not loop forever
+# A cell (space, type) that passes fewer than STARVED_PASS_RATE of its first
+# STARVED_ATTEMPTS garments gets no more shards: the emptiest-cell-first order would
+# otherwise spend every free worker on it (v2's gpg skirt_8_panels: 0 of 30, all slid).
+STARVED_ATTEMPTS = 30
+STARVED_PASS_RATE = 0.1
 
 
 @dataclass
@@ -251,7 +256,8 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
     `progress(accepted_total, target_total, summary: str)` is called after each shard.
     With `plan.spaces` each (space, type) cell fills to `per_type`; results are keyed
     "space/type" then. The shards are the same whichever executor runs them.
-    `stopped` is True when a `STOP_FILE` ended it early.
+    `stopped` is True when a `STOP_FILE` ended it early; `starved` lists the cells given
+    no more shards for failing (`STARVED_ATTEMPTS`, `STARVED_PASS_RATE`).
     """
     plan.out.mkdir(parents=True, exist_ok=True)
     v2 = plan.spaces is not None
@@ -283,6 +289,7 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
         record["spaces"] = sorted(set(old.get("spaces", [])) | set(plan.spaces or []))
     info_path.write_text(json.dumps(record, indent=1))
     accepted = {key(*c): 0 for c in cells}
+    attempted = {key(*c): 0 for c in cells}
     rejected: dict[str, int] = {}
     done_shards: dict[str, set[int]] = {key(*c): set() for c in cells}
     for r in existing_records(plan.out):
@@ -290,6 +297,7 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
         if kk not in accepted:
             continue
         done_shards[kk].add(r.index // plan.shard_size)
+        attempted[kk] += 1
         if r.accepted:
             accepted[kk] += 1
         else:
@@ -301,10 +309,16 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
     def done_total() -> int:
         return sum(min(a, want[kk]) for kk, a in accepted.items())
 
+    def starved(kk: str) -> bool:
+        return (attempted[kk] >= STARVED_ATTEMPTS
+                and accepted[kk] < STARVED_PASS_RATE * attempted[kk])
+
     def summary() -> str:
         rej = sum(rejected.values())
         why = ", ".join(f"{k} {v}" for k, v in sorted(rejected.items()))
-        return f"accepted {sum(accepted.values())}, rejected {rej}" + (f" ({why})" if why else "")
+        gone = [kk for kk in accepted if starved(kk)]
+        return (f"accepted {sum(accepted.values())}, rejected {rej}" + (f" ({why})" if why else "")
+                + (f"; starved: {', '.join(gone)}" if gone else ""))
 
     inflight: dict = {}
     inflight_count = {key(*c): 0 for c in cells}
@@ -316,7 +330,7 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
         best, best_share = None, None
         for kk in accepted:
             expect = accepted[kk] + inflight_count[kk] * plan.shard_size * 0.8
-            if expect >= want[kk]:
+            if expect >= want[kk] or starved(kk):
                 continue
             while next_k[kk] in done_shards[kk]:
                 next_k[kk] += 1
@@ -354,6 +368,7 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
                 kk = inflight.pop(fut)
                 inflight_count[kk] -= 1
                 for r in fut.result():
+                    attempted[kk] += 1
                     if r.accepted:
                         accepted[kk] += 1
                     else:
@@ -363,4 +378,6 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
                 progress(done_total(), target_total, summary())
     if stopping:
         (plan.out / STOP_FILE).unlink(missing_ok=True)  # the next run goes on
-    return {"accepted": accepted, "rejected": rejected, "stopped": stopping}
+    return {"accepted": accepted, "rejected": rejected, "stopped": stopping,
+            "starved": {kk: {"accepted": accepted[kk], "attempted": attempted[kk]}
+                        for kk in accepted if starved(kk)}}

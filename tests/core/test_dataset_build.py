@@ -76,6 +76,22 @@ def test_a_stop_file_ends_the_build_after_the_shards_in_flight(tmp_path, monkeyp
     assert result["stopped"] is False and result["accepted"] == {"tee": 6}
 
 
+def test_a_cell_that_keeps_failing_is_starved_not_looped_on(tmp_path, monkeypatch):
+    def skirts_fail(garment_type, index, *rest):
+        rec, pj, pos = _fake_simulate(garment_type, index, *rest)
+        if garment_type == "skirt_2_panels":
+            rec.accepted, rec.reason, pos = False, "slid down: top edge dropped 20 cm", None
+        return rec, pj, pos
+
+    monkeypatch.setattr(builder_mod, "simulate_garment", skirts_fail)
+    plan = BuildPlan(tmp_path, ["tee", "skirt_2_panels"], per_type=60, workers=1, shard_size=5)
+    result = run_build(plan)
+    assert result["starved"] == {"skirt_2_panels": {"accepted": 0,
+                                                    "attempted": builder_mod.STARVED_ATTEMPTS}}
+    assert result["accepted"]["tee"] == 60  # the other cell still fills
+    assert run_build(plan)["starved"].keys() == {"skirt_2_panels"}  # resumed: still starved
+
+
 def test_split_puts_the_last_tenth_in_test(tmp_path, monkeypatch):
     monkeypatch.setattr(builder_mod, "simulate_garment", _fake_simulate)
     run_build(BuildPlan(tmp_path, ["tee"], per_type=20, workers=1, shard_size=4))
