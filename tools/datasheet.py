@@ -123,9 +123,11 @@ RULES_V2 = [
     ("stretch", "p99 of edge length ÷ 2D rest length ≤ 1.3"),
     ("no self-crossing", ("at most 20 triangle pairs (not sharing a vertex) pass through each "
                          "other; every drape runs with Style3D cloth self-contact on")),
-    ("not slid down", ("the top 5 % of the garment sank at most 10 cm (hood panels left "
-                       "out: a hood placed up settles 10-15 cm onto the head's crown; from "
-                       "session 7, earlier hooded records rejected for it stay rejected)")),
+    ("not slid down", ("the top 5 % of the garment sank at most 10 cm (hood and sleeve "
+                       "panels left out: a hood placed up settles 10-15 cm onto the head's "
+                       "crown, wide sleeves placed rising along the arms drop their cuffs as "
+                       "much; from session 7, earlier records rejected for it stay "
+                       "rejected)")),
     ("seams closed", "p99 excess length of seam edges ≤ 1 cm"),
     ("outside the body", "≤ 2 % of vertices more than 0.5 cm inside the body"),
     ("not exploded", "finite positions, no vertex travelled more than 150 cm"),
@@ -233,7 +235,15 @@ _REJECT_STUDY = [
      "12 cm further apart (12 % left above 20 pairs; the cap keeps the centre seams' start "
      "gap under 45 cm, wider spreads left those seams open). The three redrawn rejects came "
      "out with 0 crossing pairs but still not at rest or just over-stretched (p99 1.34): "
-     "the palazzo-wide legs hang in layers that chatter as the hoods do.")]
+     "the palazzo-wide legs hang in layers that chatter as the hoods do. *The gpg cells* "
+     "(first 10-30 drapes each): tops with wide sleeves were rejected as slid because "
+     "their cuffs, placed rising along the arms, dropped 11-15 cm (false rejects, the rule "
+     "now leaves sleeves out too); gpg `skirt_8_panels` passed 0 of 30 (true slides: its "
+     "waist is 80 cm against the body's 68 cm, the Korosteleva templates being cut for "
+     "their own body, and at `wideness` up to 1.8 the heavy skirt slides to the hips; "
+     "the build starves such a cell instead of looping on it); gpg `wb_pants_straight` 3 "
+     "of 10 (over-stretched, p99 1.3-1.4). Grading the gpg patterns to this body is the "
+     "open fix.")]
 
 
 def _profile_lines(build: dict) -> list[str]:

@@ -14,7 +14,7 @@ from .sdf import SignedDistance
 class QualityThresholds:
     """Limits of the filter (cm, or ratios)."""
 
-    max_top_drop: float = 10.0  # cm the top 5 % of the garment (hoods aside) may sink
+    max_top_drop: float = 10.0  # cm the top 5 % of the garment (hoods, sleeves aside) may sink
     top_share: float = 0.05  # share of vertices (highest at the start) that form the top
     penetration_depth: float = 0.5  # cm below the body surface that counts as inside
     max_penetrating_share: float = 0.02  # share of vertices allowed inside the body
@@ -47,13 +47,19 @@ class QualityReport:
         return self.accepted
 
 
+_NOT_TOP = ("hood", "sleeve")  # panel names whose placement is no measure of a slide
+
+
 def _top_vertices(box: BoxMesh, ref: np.ndarray, share: float) -> np.ndarray:
-    """Indices of the `share` highest vertices of `ref` (N, 3) cm, hood panels left out:
-    a hood placed up over the head settles onto its crown by 10-15 cm while the garment
-    hangs where it should (9 of the first 60 hooded v2 drapes were rejected as slid)."""
-    hood = np.array(["hood" in n.lower() for n in box.panel_names], dtype=bool)
-    cand = np.flatnonzero(~hood[box.panel_id]) if len(hood) and len(ref) else np.arange(len(ref))
-    if len(cand) == 0:  # a lone hood: its own top then
+    """Indices of the `share` highest vertices of `ref` (N, 3) cm, hood and sleeve panels
+    left out: a hood placed up settles 10-15 cm onto the head's crown, and wide sleeves
+    placed rising along the arms drop their cuffs by as much, while the garment hangs
+    where it should (9 of the first 60 hooded v2 drapes, and most gpg tops with bell
+    sleeves, were rejected as slid)."""
+    skip = np.array([any(w in n.lower() for w in _NOT_TOP) for n in box.panel_names],
+                    dtype=bool)
+    cand = np.flatnonzero(~skip[box.panel_id]) if len(skip) and len(ref) else np.arange(len(ref))
+    if len(cand) == 0:  # only hoods and sleeves: their own top then
         cand = np.arange(len(ref))
     k = max(1, int(round(share * len(cand))))
     return cand[np.argsort(-ref[cand, 1], kind="stable")[:k]]

@@ -221,15 +221,16 @@ def test_quality_rejects_with_reasons(body):
     assert seam_gap(box, box.vertices) > 5.0  # panels 30 cm apart: seams wide open
 
 
-def test_slide_rule_measures_the_garment_not_its_hood():
+@pytest.mark.parametrize("part", ["hood", "sleeve"])
+def test_slide_rule_measures_the_garment_not_its_hood_or_sleeves(part):
     from nsm_core import templates
 
     box = build_box_mesh(templates.default_pattern("tee_hood"), edge_length=4.0)
-    hood = np.isin(box.panel_id, [i for i, n in enumerate(box.panel_names) if "hood" in n])
-    assert hood.any() and not hood.all()
+    moved = np.isin(box.panel_id, [i for i, n in enumerate(box.panel_names) if part in n])
+    assert moved.any() and not moved.all()
     pos = box.vertices
-    settled_hood = pos - np.where(hood[:, None], [0.0, 15.0, 0.0], 0.0)  # crown onto head
-    q = check_drape(box, settled_hood, reference=pos)
+    raised = pos + np.where(moved[:, None], [0.0, 30.0, 0.0], 0.0)  # placed high up
+    q = check_drape(box, pos, reference=raised)  # ... and settled 30 cm lower
     assert q.figures["top_drop_cm"] < 1.0 and "slid down" not in q.reason
     q = check_drape(box, pos - [0.0, 15.0, 0.0], reference=pos)  # the whole top slid
     assert "slid down" in q.reason and q.figures["top_drop_cm"] == pytest.approx(15.0)
