@@ -397,7 +397,12 @@ def render_v2(root: Path) -> str:
                        f"{worst:.3f} cm). The pre-drape seeds the folds on its own coarse "
                        "mesh, the same at either fine resolution, so the finer drape keeps "
                        "them (the previous profile's finer median was 0.44 cm, dresses "
-                       "0.74–0.92: they folded differently at each resolution)."), ""]
+                       "0.74–0.92: they folded differently at each resolution). The "
+                       "other side of that: which folds a garment gets is decided by the "
+                       "pre-drape, and it is not a small effect — with 3 instead of 5 "
+                       "pre-drape substeps (session 7) a stored 4-panel skirt moved by "
+                       "7.7 cm Chamfer and a tee by 0.39 cm, so the floor above is the fine "
+                       "drape's, given its folds."), ""]
     return "\n".join(lines)
 
 
