@@ -292,17 +292,21 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
     attempted = {key(*c): 0 for c in cells}
     rejected: dict[str, int] = {}
     done_shards: dict[str, set[int]] = {key(*c): set() for c in cells}
-    for r in existing_records(plan.out):
-        kk = key(r.space, r.type)
-        if kk not in accepted:
-            continue
-        done_shards[kk].add(r.index // plan.shard_size)
+
+    def tally(kk: str, r: GarmentRecord) -> None:
         attempted[kk] += 1
         if r.accepted:
             accepted[kk] += 1
         else:
             why = r.reason.split(":")[0]
             rejected[why] = rejected.get(why, 0) + 1
+
+    for r in existing_records(plan.out):
+        kk = key(r.space, r.type)
+        if kk not in accepted:
+            continue
+        done_shards[kk].add(r.index // plan.shard_size)
+        tally(kk, r)
     target_total = plan.target_total
     want = {key(*c): plan.target(c[1]) for c in cells}
 
@@ -368,16 +372,11 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
                 kk = inflight.pop(fut)
                 inflight_count[kk] -= 1
                 for r in fut.result():
-                    attempted[kk] += 1
-                    if r.accepted:
-                        accepted[kk] += 1
-                    else:
-                        why = r.reason.split(":")[0]
-                        rejected[why] = rejected.get(why, 0) + 1
+                    tally(kk, r)
             if progress:
                 progress(done_total(), target_total, summary())
-    if stopping:
-        (plan.out / STOP_FILE).unlink(missing_ok=True)  # the next run goes on
+    # Also when the build ended on its own after a late STOP: the next run must not stop.
+    (plan.out / STOP_FILE).unlink(missing_ok=True)
     return {"accepted": accepted, "rejected": rejected, "stopped": stopping,
             "starved": {kk: {"accepted": accepted[kk], "attempted": attempted[kk]}
                         for kk in accepted if starved(kk)}}

@@ -58,9 +58,8 @@ def _top_vertices(box: BoxMesh, ref: np.ndarray, share: float) -> np.ndarray:
     sleeves, were rejected as slid)."""
     skip = np.array([any(w in n.lower() for w in _NOT_TOP) for n in box.panel_names],
                     dtype=bool)
-    cand = np.flatnonzero(~skip[box.panel_id]) if len(skip) and len(ref) else np.arange(len(ref))
-    if len(cand) == 0:  # only hoods and sleeves: their own top then
-        cand = np.arange(len(ref))
+    keep = np.flatnonzero(~skip[box.panel_id]) if len(skip) else np.arange(0)
+    cand = keep if len(keep) else np.arange(len(ref))  # only hoods and sleeves: their top
     k = max(1, int(round(share * len(cand))))
     return cand[np.argsort(-ref[cand, 1], kind="stable")[:k]]
 
