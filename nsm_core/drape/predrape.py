@@ -16,12 +16,14 @@ Units as in `sim`: Newton works in metres, positions come back in cm.
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 
 import numpy as np
 
 from ..errors import DrapeCancelled
 from .boxmesh import BoxMesh
+from .replay import frame_graph
 from .sdf import MeshSignedDistance, init_warp, push_outside
 
 CM = 0.01  # metres per cm
@@ -110,7 +112,7 @@ def predrape(box: BoxMesh, body, cfg, progress=None, cancel=None,
         if cancel is not None and cancel():
             raise DrapeCancelled("drape cancelled")
         # The first frame runs plainly: VBD sizes its contact buffers on its first step.
-        graph = _frame_graph(wp, model.device, graphs, s0, lambda a=s0, b=s1: advance(a, b)) \
+        graph = frame_graph(wp, model.device, graphs, s0, functools.partial(advance, s0, s1)) \
             if replay and f > 0 else None
         if graph is None:
             s0, s1 = advance(s0, s1)
@@ -124,29 +126,6 @@ def predrape(box: BoxMesh, body, cfg, progress=None, cancel=None,
     if not np.isfinite(pos).all():
         raise FloatingPointError("the pre-drape produced non-finite positions")
     return pos
-
-
-def _frame_graph(wp, device, graphs: dict[int, object], state, record):
-    """The captured graph of one frame starting at `state` (recorded by calling `record()`
-    under a Warp capture, which records without running), or None when this Warp or
-    device cannot capture it (the frame then runs plainly)."""
-    key = id(state)
-    if key not in graphs:
-        try:
-            wp.capture_begin(device=device)
-        except (RuntimeError, TypeError, ValueError):
-            graphs[key] = None
-            return None
-        recorded = False
-        try:
-            record()
-            recorded = True
-        except (RuntimeError, ValueError, TypeError):
-            pass  # something in the frame cannot be captured: it runs plainly
-        finally:
-            graph = wp.capture_end(device=device)  # closed whatever happened
-        graphs[key] = graph if recorded else None
-    return graphs[key]
 
 
 __all__ = ["predrape", "rest_frames"]

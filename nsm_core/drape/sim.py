@@ -25,6 +25,7 @@ from ..fileio import atomic_write_bytes
 from ..pattern.model import SewingPattern
 from .boxmesh import DEFAULT_EDGE_LENGTH, BoxMesh, build_box_mesh
 from .quality import QualityReport, QualityThresholds, check_drape
+from .replay import frame_graph
 from .sdf import MeshSignedDistance, SignedDistance, init_warp, push_outside
 
 CM = 0.01  # metres per cm
@@ -155,7 +156,8 @@ def load_init_mesh(path: str | os.PathLike, box: BoxMesh) -> np.ndarray:
 class _Scene:
     """Newton model, solver and collision pipeline for one box mesh on one body."""
 
-    def __init__(self, box: BoxMesh, body, start: np.ndarray, cfg: DrapeConfig):
+    def __init__(self, box: BoxMesh, body, start: np.ndarray, cfg: DrapeConfig,
+                 replay: bool = True):
         init_warp()
         import newton
         import warp as wp
@@ -203,14 +205,40 @@ class _Scene:
         self.control = m.control()
         self.dt = 1.0 / cfg.fps / cfg.substeps
         self.substeps = cfg.substeps
+        self.replay = replay
+        self._graphs: dict[int, object] = {}
+        self._frames = 0
 
     def frame(self) -> None:
-        """Advance one frame: collision detection, then `substeps` solver steps."""
+        """Advance one frame: collision detection, then `substeps` solver steps; after the
+        first, replayed from a captured graph when `replay` (the same positions bit for bit,
+        `replay.frame_graph`)."""
+        graph = None
+        if self.replay and self._frames > 0:
+            graph = frame_graph(self.wp, self.model.device, self._graphs, self.state0,
+                                self._record)
+        if graph is None:
+            self._advance()
+        else:
+            self.wp.capture_launch(graph)
+            if self.substeps % 2:
+                self.state0, self.state1 = self.state1, self.state0
+        self._frames += 1
+
+    def _advance(self) -> None:
         self.pipeline.collide(self.state0, self.contacts)
         for _ in range(self.substeps):
             self.state0.clear_forces()
             self.solver.step(self.state0, self.state1, self.control, self.contacts, self.dt)
             self.state0, self.state1 = self.state1, self.state0
+
+    def _record(self) -> None:
+        """Record one frame under a capture: nothing runs, so the states stay as they were."""
+        states = self.state0, self.state1
+        try:
+            self._advance()
+        finally:
+            self.state0, self.state1 = states
 
     def positions(self) -> np.ndarray:
         """Current positions (N, 3) float64 cm (a copy)."""
@@ -220,11 +248,13 @@ class _Scene:
 def simulate(box: BoxMesh, body, start: np.ndarray | None = None,
              config: DrapeConfig | None = None, progress: ProgressCallback | None = None,
              cancel: CancelCallback | None = None,
-             signed_distance: SignedDistance | None = None) -> DrapeResult:
+             signed_distance: SignedDistance | None = None, replay: bool = True
+             ) -> DrapeResult:
     """Drape `box` on `body` (trimesh, cm) from `start` (N, 3) cm (default: box.vertices).
 
     Returns positions (N, 3) cm; no quality check (see `drape_pattern`). Raises
-    DrapeCancelled when `cancel()` turns True (polled every frame).
+    DrapeCancelled when `cancel()` turns True (polled every frame). `replay`: frames after
+    the first from a captured Warp graph (bit for bit the plain frames, `_Scene.frame`).
     """
     cfg = config or DrapeConfig()
     cfg.validate()
@@ -236,7 +266,7 @@ def simulate(box: BoxMesh, body, start: np.ndarray | None = None,
             MeshSignedDistance.from_trimesh(body)
         start, pushed = push_outside(start, sdf, cfg.particle_radius)
     try:
-        scene = _Scene(box, body, start, cfg)
+        scene = _Scene(box, body, start, cfg, replay=replay)
     except (ValueError, RuntimeError, AttributeError) as exc:  # Newton/Warp set-up errors
         raise DrapeError(f"cannot set up the cloth simulation: {exc}") from exc
     setup = time.perf_counter() - t0

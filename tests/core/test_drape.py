@@ -268,6 +268,18 @@ def test_drape_is_reproducible_and_refines(draped, body):
     assert np.abs(a.positions - res.positions).max() < 2.0
 
 
+@pytest.mark.parametrize("substeps", [1, 2])  # odd: one graph per start state; even: one
+def test_replayed_style3d_frames_give_the_plain_drape_bit_for_bit(body, substeps):
+    cfg = DrapeConfig(sim_seconds=0.2, min_seconds=1.0, substeps=substeps,
+                      self_collision=True, iterations=1, linear_iterations=20)
+    box = build_box_mesh(skirt_pattern(), edge_length=SIM_EDGE)
+    plain = simulate(box, body, config=cfg, replay=False)
+    replayed = simulate(box, body, config=cfg, replay=True)
+    assert replayed.frames == plain.frames == 12
+    assert not np.allclose(plain.positions, plain.initial, atol=0.5)  # frames did run
+    np.testing.assert_array_equal(replayed.positions, plain.positions)
+
+
 def test_init_mesh_round_trip_and_checks(draped, body, tmp_path):
     res, _ = draped
     path = tmp_path / "drape.obj"
