@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..templates.space import SAMPLER_REVISION
 from ..templates.space import design_seed as garment_seed
 from .shards import (
     SHARD_GLOB,
@@ -36,6 +37,8 @@ MAX_SHARDS_PER_TYPE = 400  # a type whose drapes keep failing must not loop fore
 # A cell (space, type) that passes fewer than STARVED_PASS_RATE of its first
 # STARVED_ATTEMPTS garments gets no more shards: the emptiest-cell-first order would
 # otherwise spend every free worker on it (v2's gpg skirt_8_panels: 0 of 30, all slid).
+# Only records of the current `SAMPLER_REVISION` count: a sampler fix gives a cell that
+# starved before a fresh trial.
 STARVED_ATTEMPTS = 30
 STARVED_PASS_RATE = 0.1
 
@@ -293,10 +296,15 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
     rejected: dict[str, int] = {}
     done_shards: dict[str, set[int]] = {key(*c): set() for c in cells}
 
+    trial = {key(*c): [0, 0] for c in cells}  # attempted, accepted at SAMPLER_REVISION
+
     def tally(kk: str, r: GarmentRecord) -> None:
         attempted[kk] += 1
+        current = not v2 or (r.source or {}).get("revision", 1) == SAMPLER_REVISION
+        trial[kk][0] += current
         if r.accepted:
             accepted[kk] += 1
+            trial[kk][1] += current
         else:
             why = r.reason.split(":")[0]
             rejected[why] = rejected.get(why, 0) + 1
@@ -314,8 +322,8 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
         return sum(min(a, want[kk]) for kk, a in accepted.items())
 
     def starved(kk: str) -> bool:
-        return (attempted[kk] >= STARVED_ATTEMPTS
-                and accepted[kk] < STARVED_PASS_RATE * attempted[kk])
+        tried, passed = trial[kk]
+        return tried >= STARVED_ATTEMPTS and passed < STARVED_PASS_RATE * tried
 
     def summary() -> str:
         rej = sum(rejected.values())

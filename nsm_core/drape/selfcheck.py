@@ -44,8 +44,9 @@ def candidate_pairs(centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
     return np.unique(out, axis=0) if len(out) else out.reshape(0, 2)
 
 
-def self_intersections(vertices: np.ndarray, faces: np.ndarray, chunk: int = 200_000) -> int:
-    """Number of triangle pairs (not sharing a vertex) that intersect.
+def crossing_pairs(vertices: np.ndarray, faces: np.ndarray, chunk: int = 200_000
+                   ) -> np.ndarray:
+    """(K, 2) int face pairs i < j (not sharing a vertex) that intersect.
 
     vertices (N, 3) cm, faces (F, 3) int. Candidate pairs come from a k-d tree over face
     centroids within the longest face diameter; each pair is tested exactly (an edge of
@@ -53,18 +54,19 @@ def self_intersections(vertices: np.ndarray, faces: np.ndarray, chunk: int = 200
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
+    none = np.zeros((0, 2), dtype=np.int64)
     if len(f) < 2:
-        return 0
+        return none
     tri = v[f]
     cen = tri.mean(axis=1)
     rad = np.linalg.norm(tri - cen[:, None], axis=2).max(axis=1)
     pairs = candidate_pairs(cen, rad)
     if len(pairs) == 0:
-        return 0
+        return none
     fa, fb = f[pairs[:, 0]], f[pairs[:, 1]]
     shared = (fa[:, :, None] == fb[:, None, :]).any(axis=(1, 2))
     pairs = pairs[~shared]
-    hit_total = 0
+    hits = [none]
     for s in range(0, len(pairs), chunk):
         pr = pairs[s:s + chunk]
         ta, tb = tri[pr[:, 0]], tri[pr[:, 1]]
@@ -72,8 +74,13 @@ def self_intersections(vertices: np.ndarray, faces: np.ndarray, chunk: int = 200
         for x, y in ((ta, tb), (tb, ta)):
             for i, j in ((0, 1), (1, 2), (2, 0)):
                 hit |= _segments_hit_triangles(x[:, i], x[:, j], y[:, 0], y[:, 1], y[:, 2])
-        hit_total += int(hit.sum())
-    return hit_total
+        hits.append(pr[hit])
+    return np.concatenate(hits)
 
 
-__all__ = ["self_intersections"]
+def self_intersections(vertices: np.ndarray, faces: np.ndarray, chunk: int = 200_000) -> int:
+    """Number of triangle pairs (not sharing a vertex) that intersect (`crossing_pairs`)."""
+    return len(crossing_pairs(vertices, faces, chunk))
+
+
+__all__ = ["crossing_pairs", "self_intersections"]

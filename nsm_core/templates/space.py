@@ -58,24 +58,33 @@ def resolve_spaces(spec: str) -> list[str]:
     return spaces
 
 
+# What the samplers draw changed at each revision (records without one are revision 1):
+# 2 — gpg designs graded to our body at the waist (`grading`).
+SAMPLER_REVISION = 2
+
+
 def sample_design(space: str, garment_type: str, rng: np.random.Generator,
                   gpg_root: str | Path | None = None, max_tries: int = 50) -> Design:
     """A valid design of `garment_type` drawn from `space` with `rng` (deterministic per state).
 
-    Raises TemplateError for an unknown space or type, for ``gpg`` without `gpg_root`,
-    or when no valid design turns up in `max_tries` draws.
+    Its `source` names the space, what produced it and the `SAMPLER_REVISION`. Raises
+    TemplateError for an unknown space or type, for ``gpg`` without `gpg_root`, or when no
+    valid design turns up in `max_tries` draws.
     """
     from . import TemplateError, sample
 
     if space == "own":
         p = sample(garment_type, rng, max_tries=max_tries, space="own")
-        return Design(p, {"space": "own", "params": _values(p)})
-    if space == "edits":
-        return _sample_edits(garment_type, rng, max_tries)
-    if space == "gpg":
-        return _sample_gpg(garment_type, rng, gpg_root, max_tries)
-    raise TemplateError(f"unknown design space '{space}'; choose from "
-                        + ", ".join(DESIGN_SPACES))
+        design = Design(p, {"space": "own", "params": _values(p)})
+    elif space == "edits":
+        design = _sample_edits(garment_type, rng, max_tries)
+    elif space == "gpg":
+        design = _sample_gpg(garment_type, rng, gpg_root, max_tries)
+    else:
+        raise TemplateError(f"unknown design space '{space}'; choose from "
+                            + ", ".join(DESIGN_SPACES))
+    design.source["revision"] = SAMPLER_REVISION
+    return design
 
 
 def _values(p: SewingPattern) -> dict[str, float]:
@@ -141,12 +150,14 @@ def _sample_gpg(garment_type: str, rng: np.random.Generator, gpg_root, max_tries
                             "parametrised templates (--gpg-templates DIR)")
     from ..pattern.placement import normalise_placement
     from . import gpg
+    from .grading import grade_to_body
 
     paths = gpg_template_paths(gpg_root, garment_type)
     path = paths[int(rng.integers(len(paths)))] if len(paths) > 1 else paths[0]
     template = gpg.load_template(path)
     pattern, values = gpg.sample(template, rng, max_tries=max_tries)
     placed, correction = normalise_placement(pattern)
+    placed, graded = grade_to_body(placed, garment_type)
     # The template's own registry type maps its panels onto the slots (pants_flare's edge runs
     # are not pants_straight_sides'); only a template the registry does not know is named
     # after the family it was drawn for.
@@ -154,9 +165,11 @@ def _sample_gpg(garment_type: str, rng: np.random.Generator, gpg_root, max_tries
 
     if load_registry().resolve_type(placed.garment_type or path.stem) is None:
         placed.garment_type = garment_type
-    return Design(placed, {"space": "gpg", "template": path.name,
-                           "params": _jsonable(values),
-                           "placement": _jsonable(getattr(correction, "__dict__", {}))})
+    source = {"space": "gpg", "template": path.name, "params": _jsonable(values),
+              "placement": _jsonable(getattr(correction, "__dict__", {}))}
+    if graded:
+        source["graded"] = _jsonable(graded)
+    return Design(placed, source)
 
 
 def _jsonable(x):
@@ -346,6 +359,6 @@ def design_seed(seed: int, garment_type: str, index: int, space: str = "v1") -> 
     return [int(seed), type_no, 1 + DESIGN_SPACES.index(space), int(index)]
 
 
-__all__ = ["DESIGN_SPACES", "EDIT_KINDS", "MAX_MOVE_CM", "Design", "sample_design",
-           "resolve_spaces", "random_move", "hem_edges", "edit_rejection",
+__all__ = ["DESIGN_SPACES", "EDIT_KINDS", "MAX_MOVE_CM", "SAMPLER_REVISION", "Design",
+           "sample_design", "resolve_spaces", "random_move", "hem_edges", "edit_rejection",
            "gpg_template_path", "gpg_template_paths", "design_seed"]

@@ -92,6 +92,35 @@ def test_a_cell_that_keeps_failing_is_starved_not_looped_on(tmp_path, monkeypatc
     assert run_build(plan)["starved"].keys() == {"skirt_2_panels"}  # resumed: still starved
 
 
+def test_a_sampler_fix_gives_a_starved_cell_a_fresh_trial(tmp_path, monkeypatch):
+    fixed = {"yes": False}
+
+    def gpg_skirts(garment_type, index, seed, edge_length, sim_seconds, space, *rest):
+        rec, pj, pos = _fake_simulate(garment_type, index, seed, edge_length, sim_seconds)
+        rec.space = space
+        rec.source = {"space": space, "revision": builder_mod.SAMPLER_REVISION}
+        if garment_type == "skirt_8_panels" and not fixed["yes"]:
+            rec.accepted, rec.reason, pos = False, "slid down: top edge dropped 20 cm", None
+        return rec, pj, pos
+
+    monkeypatch.setattr(builder_mod, "simulate_garment", gpg_skirts)
+    plan = BuildPlan(tmp_path, ["tee", "skirt_8_panels"], per_type=40, workers=1,
+                     shard_size=5, spaces=["gpg"], profile="v2")
+    monkeypatch.setattr(builder_mod, "SAMPLER_REVISION", 1)
+    assert run_build(plan)["starved"].keys() == {"gpg/skirt_8_panels"}
+    # the sampler is fixed (a new revision): the cell gets a fresh trial and fills
+    monkeypatch.setattr(builder_mod, "SAMPLER_REVISION", 2)
+    fixed["yes"] = True
+    result = run_build(plan)
+    assert result["starved"] == {}
+    assert result["accepted"]["gpg/skirt_8_panels"] >= 40
+    # still failing after the fix: starved again once it has had its own trial
+    fixed["yes"] = False
+    monkeypatch.setattr(builder_mod, "SAMPLER_REVISION", 3)
+    plan.per_type = 80
+    assert run_build(plan)["starved"].keys() == {"gpg/skirt_8_panels"}
+
+
 def test_split_puts_the_last_tenth_in_test(tmp_path, monkeypatch):
     monkeypatch.setattr(builder_mod, "simulate_garment", _fake_simulate)
     run_build(BuildPlan(tmp_path, ["tee"], per_type=20, workers=1, shard_size=4))
