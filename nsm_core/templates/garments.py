@@ -106,11 +106,21 @@ NARROW_BY_TYPE: dict[str, dict[str, tuple[float, float]]] = {
 }
 
 
-def widen(params: dict[str, Range], family: str) -> dict[str, Range]:
+# A hood's halves stand in the planes x = ±HOOD_X beside the head, their neckline cut to
+# the front's: under a V deeper than ~14 cm, or a neck narrower than ~16 cm, the hood's
+# lower front cuts through the front panel before the first step (own space, 90 hooded
+# designs: V ≥ 20 cm crossed in 61 %, V < 12 cm with a neck ≥ 16 cm in 4 %), and the
+# penetration-free pre-drape keeps the crossing (such drapes do not come to rest).
+NARROW_HOODED: dict[str, tuple[float, float]] = {"front_neck_depth": (1.0, 14.0),
+                                                 "neck_width": (16.0, 32.0)}
+
+
+def widen(params: dict[str, Range], family: str, hooded: bool = False) -> dict[str, Range]:
     """The v2 ("own") sampling ranges of a parameter space: v1's widened, except the few
-    `NARROW_BY_TYPE` entries that v2 samples narrower; defaults kept (clamped into range)."""
+    `NARROW_BY_TYPE` (and, with a hood, `NARROW_HOODED`) entries that v2 samples
+    narrower; defaults kept (clamped into range)."""
     over = {**WIDE, **WIDE_BY_TYPE.get(family, {})}
-    narrow = NARROW_BY_TYPE.get(family, {})
+    narrow = {**NARROW_BY_TYPE.get(family, {}), **(NARROW_HOODED if hooded else {})}
     out = {}
     for k, (lo, hi, d) in params.items():
         if k in narrow:
@@ -473,7 +483,7 @@ def _types() -> dict[str, GarmentType]:
         "skirt_waistband": (_merge(SKIRT, WAISTBAND), _skirt_waistband),
     }
     return {k: GarmentType(k, dict(sorted(v[0].items())), v[1],
-                           dict(sorted(widen(v[0], _family(k)).items())))
+                           dict(sorted(widen(v[0], _family(k), "hood" in k).items())))
             for k, v in defs.items()}
 
 

@@ -59,8 +59,9 @@ def resolve_spaces(spec: str) -> list[str]:
 
 
 # What the samplers draw changed at each revision (records without one are revision 1):
-# 2 — gpg designs graded to our body at the waist (`grading`).
-SAMPLER_REVISION = 2
+# 2 — gpg designs graded to our body at the waist (`grading`); 3 — hooded designs of the
+# own space without deep V or narrow necks (`garments.NARROW_HOODED`).
+SAMPLER_REVISION = 3
 
 
 def sample_design(space: str, garment_type: str, rng: np.random.Generator,

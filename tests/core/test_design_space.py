@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from nsm_core import templates as T
+from nsm_core.templates.garments import NARROW_HOODED
 from nsm_core.data import GarmentDataset
 from nsm_core.data import builder as builder_mod
 from nsm_core.data.builder import BuildPlan, garment_seed, run_build
@@ -38,6 +39,12 @@ def test_own_ranges_widen_v1_and_reach_what_designers_make():
                 assert 68.2 < wlo < whi <= 82 and wlo <= wd <= whi
                 assert T.build(t, {k: hi})  # v1's loose waists still build
                 continue
+            if "hood" in t and k in NARROW_HOODED:
+                # Narrower on purpose: a hood over a deep V or a narrow neck is placed
+                # through the front; v1's values still build.
+                assert (wlo, whi) == NARROW_HOODED[k] and wd == d and wlo <= d <= whi
+                assert T.build(t, {k: lo}) and T.build(t, {k: hi})
+                continue
             assert wlo <= lo and whi >= hi and wd == d, (t, k)
     tee, skirt = T.param_space("tee", "own"), T.param_space("skirt_2_panels", "own")
     assert tee["length"][1] >= 95  # to the knee
@@ -49,6 +56,19 @@ def test_own_ranges_widen_v1_and_reach_what_designers_make():
     assert legs[0] <= 12 and legs[1] >= 50  # skinny to wide bell
     with pytest.raises(T.TemplateError):
         T.param_space("tee", "v9")
+
+
+def test_own_hooded_designs_are_not_placed_through_the_front():
+    """The placement a drape starts from: a crossing there stays through the pre-drape."""
+    from nsm_core.drape.selfcheck import crossing_pairs
+
+    counts = []
+    for k in range(12):
+        d = sample_design("own", ("tee_hood", "jacket_hood")[k % 2], np.random.default_rng([7, k]))
+        box = build_box_mesh(d.pattern, edge_length=4.5)
+        hits = crossing_pairs(box.vertices, box.faces)
+        counts.append(int((box.face_panel[hits[:, 0]] != box.face_panel[hits[:, 1]]).sum()))
+    assert max(counts) <= 20 and sum(c > 0 for c in counts) <= 2, counts
 
 
 def test_own_space_samples_are_valid_and_deterministic():
