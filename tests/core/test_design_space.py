@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from nsm_core import templates as T
-from nsm_core.templates.garments import NARROW_HOODED
 from nsm_core.data import GarmentDataset
 from nsm_core.data import builder as builder_mod
 from nsm_core.data.builder import BuildPlan, garment_seed, run_build
@@ -19,6 +18,7 @@ from nsm_core.drape.quality import V2_THRESHOLDS, check_drape
 from nsm_core.drape.selfcheck import self_intersections
 from nsm_core.pattern.geometry import rotation_matrix
 from nsm_core.pattern.io import pattern_to_dict
+from nsm_core.templates.garments import NARROW_HOODED
 from nsm_core.templates.space import (
     DESIGN_SPACES,
     edit_rejection,
