@@ -243,7 +243,29 @@ _REJECT_STUDY = [
      "their own body, and at `wideness` up to 1.8 the heavy skirt slides to the hips; "
      "the build starves such a cell instead of looping on it); gpg `wb_pants_straight` 3 "
      "of 10 (over-stretched, p99 1.3-1.4). Grading the gpg patterns to this body is the "
-     "open fix.")]
+     "open fix."),
+    "",
+    ("Session 8: *placement crossings predict the outcome.* Over the first 816 designs, "
+     "the coarse placement (the pre-drape's 4.5 cm mesh) without crossing faces between "
+     "panels passed 79 %, with 1-20 crossing pairs 64 %, 21-100 53 %, more 29 % (mostly "
+     "\"not at rest\"): VBD is penetration-free, so the pre-drape keeps what it starts "
+     "with, and the fine drape fights it. Hood halves were placed through the front in 50 % "
+     "of own-space hooded designs (61 % under a V deeper than 20 cm, where a planar hood "
+     "beside the head cannot follow the neckline): hooded designs now keep V necks to 14 "
+     "cm and necks from 16 cm (10 % cross, 3 % above 20 pairs). *Grading*: gpg skirts "
+     "are taken in to 2-6 cm of waist ease (the 8-panel skirt's 80 cm waist slid in all 40 "
+     "drapes) and Korosteleva's 52-60 cm `wb_` waistbands let out to the body where they "
+     "sit + 2 cm (over-stretched wb pants and jumpsuits): 8 of 8 graded probe drapes "
+     "passed. Records carry the sampler `revision`; the starved-cell rule counts only the "
+     "current one, so gpg `skirt_8_panels` got a fresh trial. Tried and left: moving "
+     "crossing panels apart generically (partial, 1 of 3 hooded rejects then passed); "
+     "splaying long wide legs out (no crossings, but the splayed pants over-stretched "
+     "where the straight ones passed); a barycentric instead of IDW coarse-to-fine "
+     "transfer (fewer start crossings, the same outcomes); no self-contact in the fine "
+     "stage (hooded and jacket drapes then crossed themselves, 21-49 pairs). Still "
+     "open: palazzo legs (hem width × inseam above 1,500 cm²) pass 22 of 52, mostly not at "
+     "rest: Style3D's cloth-cloth contact is a penalty without friction, so hanging layers "
+     "keep sliding over one another.")]
 
 
 def _profile_lines(build: dict) -> list[str]:
@@ -354,10 +376,11 @@ def render_v2(root: Path) -> str:
     lines += [
         "", "## Reproduce and scale out", "", "```bash",
         (f".venv/bin/nsm dataset build --out {root.relative_to(REPO)} --space all "
-        f"--gpg-templates DIR --types all --per-type 170 --unseen-per-type 20 --workers 2"),
+        f"--gpg-templates DIR --types all --per-type 215 --unseen-per-type 22 --workers 2"),
         "```", "",
-        ("Each (space, type) cell fills to its target — 170 per base type and space (510 a "
-        "type), 20 per unseen type and space (60) — the cell furthest from its target first."),
+        ("Each (space, type) cell fills to its target — 215 per base type and space (645 a "
+        "type), 22 per unseen type and space (66), 8,202 in all — the cell furthest from its "
+        "target first."),
         "",
         ("`DIR` is the folder of the Korosteleva parametrised templates (the repository ships "
         "none of them). Runs resume. On a Dask cluster, start a scheduler and workers "
