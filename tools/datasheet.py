@@ -299,6 +299,29 @@ def _profile_lines(build: dict) -> list[str]:
     ]
 
 
+_REVISIONS = {1: "the first sampler (sessions 4-7)",
+              2: "gpg designs graded to the body's waist",
+              3: "as 2, and hooded designs without deep V or narrow necks"}
+
+
+def _revision_lines(recs) -> list[str]:
+    """Markdown: pass rate per sampler revision (`templates.space.SAMPLER_REVISION`; the
+    build resumed across sampler fixes, and each record says which sampler drew it)."""
+    by: dict[int, list[int]] = {}
+    for r in recs:
+        rev = int((r.source or {}).get("revision", 1))
+        by.setdefault(rev, [0, 0])
+        by[rev][0] += 1
+        by[rev][1] += int(r.accepted)
+    lines = [("Pass rate per sampler revision (the build resumes across sampler fixes; "
+              "every record names its revision):"), "",
+             "| revision | what changed | attempted | accepted | pass rate |",
+             "|---|---|---|---|---|"]
+    for rev, (n, acc) in sorted(by.items()):
+        lines.append(f"| {rev} | {_REVISIONS.get(rev, '')} | {n} | {acc} | {acc / n:.0%} |")
+    return lines
+
+
 def render_v2(root: Path) -> str:
     """The design-space-v2 section of the datasheet, as Markdown."""
     import numpy as np
@@ -342,6 +365,7 @@ def render_v2(root: Path) -> str:
         cells = [str(info["spaces"][sp]["types"].get(t, {}).get("accepted", 0))
                  for sp in info["spaces"]]
         lines.append(f"| {t} | " + " | ".join(cells) + f" | {c['accepted']} |")
+    lines += ["", *_revision_lines(recs)]
     lines += ["", "## Cloth and simulation (drape profile v2)", ""] + _profile_lines(build)
     if build.get("drape", {}).get("sim", {}).get("pre_seconds"):
         lines += ["", *_FOLD_STUDY]
