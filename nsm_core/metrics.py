@@ -71,8 +71,22 @@ def _geodesics(mesh: trimesh.Trimesh, sources: np.ndarray) -> np.ndarray:
     import potpourri3d as pp3d
 
     v, f, new = welded(mesh)
-    solver = pp3d.MeshHeatMethodDistanceSolver(v, f)
+    # A vertex of faces the weld collapsed is left unreferenced, which the heat method's
+    # mesh refuses ("unreferenced vertex"): keep the referenced ones, and a source among
+    # the dropped takes the nearest kept vertex.
+    used = np.zeros(len(v), dtype=bool)
+    used[f.ravel()] = True
+    compact = np.cumsum(used) - 1
+    kept = np.flatnonzero(used)
     src = new[np.asarray(sources)]
+    lost = ~used[src]
+    if lost.any():
+        from scipy.spatial import cKDTree
+
+        src = src.copy()
+        src[lost] = kept[cKDTree(v[kept]).query(v[src[lost]])[1]]
+    v, f, src = v[kept], compact[f], compact[src]
+    solver = pp3d.MeshHeatMethodDistanceSolver(v, f)
     d = np.stack([solver.compute_distance(int(s))[src] for s in src])
     return 0.5 * (d + d.T)  # the heat method is not exactly symmetric
 

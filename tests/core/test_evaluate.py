@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+import trimesh
 
 from nsm_core import evaluate as ev
 from nsm_core import templates
@@ -67,6 +68,24 @@ def test_metrics_see_a_shift():
     s = ev.score_mesh(moved, box.panel_id, box.uv, m, box.panel_id, box.uv, n=1000)
     assert 0.2 < s["p2s"] <= 2.0 + 1e-6 and 0.2 < s["chamfer"] <= 2.0 + 1e-6
     assert s["mgle"] < 1e-6  # a rigid motion keeps every geodesic length
+
+
+def test_mgle_survives_faces_the_weld_collapses():
+    """A vertex whose every face the seam weld collapses (two vertices of it coincide) is
+    left unreferenced; the heat method must not see it (v2 eval: a gpg jacket failed)."""
+    from nsm_core.metrics import mgle
+
+    box = build_box_mesh(templates.default_pattern("tee"))
+    v = box.vertices.copy()
+    f = np.asarray(box.faces)
+    lone = len(v)  # a sliver face hanging off the mesh by a vertex pair welded together
+    a = f[0, 0]
+    v = np.vstack([v, v[a], v[a] + [0.5, 0.0, 0.0]])
+    faces = np.vstack([f, [[a, lone, lone + 1]]])
+    m = trimesh.Trimesh(v, faces, process=False)
+    pid = np.concatenate([box.panel_id, box.panel_id[[a, a]]])
+    uv = np.vstack([box.uv, box.uv[[a, a]]])
+    assert mgle(m, pid, uv, m, pid, uv, k=60) < 1e-6
 
 
 @pytest.fixture(scope="module")
