@@ -264,8 +264,13 @@ _REJECT_STUDY = [
      "transfer (fewer start crossings, the same outcomes); no self-contact in the fine "
      "stage (hooded and jacket drapes then crossed themselves, 21-49 pairs). Still "
      "open: palazzo legs (hem width × inseam above 1,500 cm²) pass 22 of 52, mostly not at "
-     "rest: Style3D's cloth-cloth contact is a penalty without friction, so hanging layers "
-     "keep sliding over one another.")]
+     "rest. Two such rejects redraped for 3 s (a wide-leg pants, a hooded jacket) moved "
+     "away from other cloth (1-3 % of the moving vertices within 0.8 cm of a non-"
+     "neighbouring part) and along the surface: the whole pants creeping down, 100 → 81 % "
+     "of the vertices above 1 cm/s at 1 → 3 s, median 4.6 → 1.4 cm/s; the hood halves 15 % "
+     "at 1.9 cm/s by 3 s. That is slow settling, not the layer chatter session 7 read "
+     "from a hood that came to rest without self-contact (another hooded reject today did "
+     "not), so simulated time or a faster-converging solve is the lever to try first.")]
 
 
 def _profile_lines(build: dict) -> list[str]:
