@@ -270,7 +270,11 @@ _REJECT_STUDY = [
      "of the vertices above 1 cm/s at 1 → 3 s, median 4.6 → 1.4 cm/s; the hood halves 15 % "
      "at 1.9 cm/s by 3 s. That is slow settling, not the layer chatter session 7 read "
      "from a hood that came to rest without self-contact (another hooded reject today did "
-     "not), so simulated time or a faster-converging solve is the lever to try first.")]
+     "not), so simulated time or a faster-converging solve is the lever to try first. "
+     "For trousers the creep is a slide: their waist (72-82 cm, sitting 3 cm below the "
+     "body's 68 cm waist) cannot hold heavy legs; the two palazzo rejects redrawn at a 72 "
+     "cm waist (drawn 78.5 and 80.6) both rested (top 3.7 and 4.6 cm below the placement, "
+     "stretch p99 1.16 and 1.13), so revision 4 cuts such legs with a 72-74 cm waist.")]
 
 
 def _profile_lines(build: dict) -> list[str]:
@@ -306,7 +310,8 @@ def _profile_lines(build: dict) -> list[str]:
 
 _REVISIONS = {1: "the first sampler (sessions 4-7)",
               2: "gpg designs graded to the body's waist",
-              3: "as 2, and hooded designs without deep V or narrow necks"}
+              3: "as 2, and hooded designs without deep V or narrow necks",
+              4: "as 3, and own trousers with heavy (palazzo) legs cut with a snug waist"}
 
 
 def _revision_lines(recs) -> list[str]:

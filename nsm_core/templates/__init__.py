@@ -24,7 +24,7 @@ from ..pattern.geometry import panel_outline, signed_area
 from ..pattern.model import SewingPattern
 from ..pattern.validate import find_problems
 from ._build import stitch_all
-from .garments import GARMENT_TYPES, PARAM_DOCS
+from .garments import GARMENT_TYPES, PARAM_DOCS, coupled
 
 BASE_TYPES: tuple[str, ...] = (
     "tee", "tee_sleeveless", "jacket", "jacket_hood", "dress_sleeveless",
@@ -173,6 +173,8 @@ def sample(garment_type: str, rng: np.random.Generator, max_tries: int = 50,
     last = ""
     for _ in range(max_tries):
         values = {k: float(rng.uniform(lo, hi)) for k, (lo, hi, _) in ranges.items()}
+        if space == "own":
+            values = coupled(garment_type, values, ranges)
         try:
             pattern = build(garment_type, values)
         except (PatternError, ValueError, ArithmeticError) as exc:

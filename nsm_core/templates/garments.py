@@ -115,6 +115,28 @@ NARROW_HOODED: dict[str, tuple[float, float]] = {"front_neck_depth": (1.0, 14.0)
                                                  "neck_width": (16.0, 32.0)}
 
 
+# Heavy legs need a snug waist: own-space trousers whose hem width × inseam exceeds
+# HEAVY_LEGS_CM2 (palazzo legs) passed 22 of 52, the rest creeping or sliding down; one
+# redrawn at a 72 instead of a 78.5 cm waist rested in 1.1 s, 3.7 cm below its placement
+# instead of sliding 14 cm, and another at 72 (drawn 80.6) rested too. Their drawn waist
+# is mapped into HEAVY_LEGS_WAIST (linearly, so the draw stays uniform and the random
+# stream unchanged).
+HEAVY_LEGS_CM2 = 1500.0
+HEAVY_LEGS_WAIST = (72.0, 74.0)
+
+
+def coupled(garment_type: str, values: dict[str, float], ranges: dict[str, Range]
+            ) -> dict[str, float]:
+    """Own-space parameter draws with the couplings above applied (a new dict)."""
+    out = dict(values)
+    if _family(garment_type) == "pants" and "waist_girth" in out \
+            and out["leg_width"] * out["inseam"] > HEAVY_LEGS_CM2:
+        lo, hi, _ = ranges["waist_girth"]
+        t = (out["waist_girth"] - lo) / (hi - lo) if hi > lo else 0.0
+        out["waist_girth"] = HEAVY_LEGS_WAIST[0] + t * (HEAVY_LEGS_WAIST[1] - HEAVY_LEGS_WAIST[0])
+    return out
+
+
 def widen(params: dict[str, Range], family: str, hooded: bool = False) -> dict[str, Range]:
     """The v2 ("own") sampling ranges of a parameter space: v1's widened, except the few
     `NARROW_BY_TYPE` (and, with a hood, `NARROW_HOODED`) entries that v2 samples

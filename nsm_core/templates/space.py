@@ -60,8 +60,9 @@ def resolve_spaces(spec: str) -> list[str]:
 
 # What the samplers draw changed at each revision (records without one are revision 1):
 # 2 — gpg designs graded to our body at the waist (`grading`); 3 — hooded designs of the
-# own space without deep V or narrow necks (`garments.NARROW_HOODED`).
-SAMPLER_REVISION = 3
+# own space without deep V or narrow necks (`garments.NARROW_HOODED`); 4 — own trousers
+# with heavy legs get a snug waist (`garments.coupled`).
+SAMPLER_REVISION = 4
 
 
 def sample_design(space: str, garment_type: str, rng: np.random.Generator,

@@ -71,6 +71,21 @@ def test_own_hooded_designs_are_not_placed_through_the_front():
     assert max(counts) <= 20 and sum(c > 0 for c in counts) <= 2, counts
 
 
+def test_own_trousers_with_heavy_legs_get_a_snug_waist():
+    from nsm_core.templates.garments import HEAVY_LEGS_CM2, HEAVY_LEGS_WAIST
+
+    lo, hi, _ = T.param_space("pants_straight_sides", "own")["waist_girth"]
+    heavy, light = [], []
+    for k in range(40):
+        d = sample_design("own", "pants_straight_sides", np.random.default_rng([55, k]))
+        pr = d.source["params"]
+        (heavy if pr["leg_width"] * pr["inseam"] > HEAVY_LEGS_CM2 else light).append(
+            pr["waist_girth"])
+    assert len(heavy) >= 5 and len(light) >= 5
+    assert all(HEAVY_LEGS_WAIST[0] <= w <= HEAVY_LEGS_WAIST[1] for w in heavy)
+    assert max(light) > HEAVY_LEGS_WAIST[1] + 2.0 and all(lo <= w <= hi for w in light)
+
+
 def test_own_space_samples_are_valid_and_deterministic():
     for t in ("tee", "skirt_8_panels", "jumpsuit"):
         a = sample_design("own", t, np.random.default_rng([4, 1]))
