@@ -272,9 +272,10 @@ _REJECT_STUDY = [
      "from a hood that came to rest without self-contact (another hooded reject today did "
      "not), so simulated time or a faster-converging solve is the lever to try first. "
      "For trousers the creep is a slide: their waist (72-82 cm, sitting 3 cm below the "
-     "body's 68 cm waist) cannot hold heavy legs; the two palazzo rejects redrawn at a 72 "
-     "cm waist (drawn 78.5 and 80.6) both rested (top 3.7 and 4.6 cm below the placement, "
-     "stretch p99 1.16 and 1.13), so revision 4 cuts such legs with a 72-74 cm waist.")]
+     "body's 68 cm waist) cannot hold heavy legs: a palazzo reject (78.5 cm waist, slid "
+     "14 cm, p99 1.53) redrawn at 72 cm rested in 1.1 s (3.7 cm below its placement, p99 "
+     "1.16), and a second palazzo design (drawn at 80.6) rested at 72 cm too, so revision "
+     "4 cuts such legs with a 72-74 cm waist.")]
 
 
 def _profile_lines(build: dict) -> list[str]:
