@@ -57,13 +57,29 @@ def point_to_surface(pred: trimesh.Trimesh, gt: trimesh.Trimesh, n: int = 5000,
 
 def welded(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(vertices, faces, old → new vertex index): coincident vertices (a closed seam's two
-    sides) merged and the zero-width faces between them dropped, so geodesics cross seams."""
+    sides) merged and the zero-width faces between them dropped, so geodesics cross seams.
+
+    A vertex left without faces by the drop is dropped too (the heat method's mesh refuses
+    unreferenced vertices: a v2 gpg jacket failed `nsm eval`); its old indices map to the
+    nearest kept vertex."""
     v = np.asarray(mesh.vertices, dtype=np.float64)
     _, first, inverse = np.unique(np.round(v, 6), axis=0, return_index=True,
                                   return_inverse=True)
-    f = inverse.reshape(-1)[np.asarray(mesh.faces, dtype=np.int64)]
-    keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
-    return v[first], f[keep], inverse.reshape(-1)
+    inverse = inverse.reshape(-1)
+    f = inverse[np.asarray(mesh.faces, dtype=np.int64)]
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    w = v[first]
+    used = np.zeros(len(w), dtype=bool)
+    used[f.ravel()] = True
+    if used.all() or not used.any():
+        return w, f, inverse
+    kept = np.flatnonzero(used)
+    compact = np.cumsum(used) - 1
+    lost = np.flatnonzero(~used)
+    from scipy.spatial import cKDTree
+
+    compact[lost] = compact[kept[cKDTree(w[kept]).query(w[lost])[1]]]
+    return w[kept], compact[f], compact[inverse]
 
 
 def _geodesics(mesh: trimesh.Trimesh, sources: np.ndarray) -> np.ndarray:
@@ -71,22 +87,8 @@ def _geodesics(mesh: trimesh.Trimesh, sources: np.ndarray) -> np.ndarray:
     import potpourri3d as pp3d
 
     v, f, new = welded(mesh)
-    # A vertex of faces the weld collapsed is left unreferenced, which the heat method's
-    # mesh refuses ("unreferenced vertex"): keep the referenced ones, and a source among
-    # the dropped takes the nearest kept vertex.
-    used = np.zeros(len(v), dtype=bool)
-    used[f.ravel()] = True
-    compact = np.cumsum(used) - 1
-    kept = np.flatnonzero(used)
-    src = new[np.asarray(sources)]
-    lost = ~used[src]
-    if lost.any():
-        from scipy.spatial import cKDTree
-
-        src = src.copy()
-        src[lost] = kept[cKDTree(v[kept]).query(v[src[lost]])[1]]
-    v, f, src = v[kept], compact[f], compact[src]
     solver = pp3d.MeshHeatMethodDistanceSolver(v, f)
+    src = new[np.asarray(sources)]
     d = np.stack([solver.compute_distance(int(s))[src] for s in src])
     return 0.5 * (d + d.T)  # the heat method is not exactly symmetric
 
