@@ -292,14 +292,11 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
         record["spaces"] = sorted(set(old.get("spaces", [])) | set(plan.spaces or []))
     info_path.write_text(json.dumps(record, indent=1))
     accepted = {key(*c): 0 for c in cells}
-    attempted = {key(*c): 0 for c in cells}
     rejected: dict[str, int] = {}
     done_shards: dict[str, set[int]] = {key(*c): set() for c in cells}
-
     trial = {key(*c): [0, 0] for c in cells}  # attempted, accepted at SAMPLER_REVISION
 
     def tally(kk: str, r: GarmentRecord) -> None:
-        attempted[kk] += 1
         current = not v2 or (r.source or {}).get("revision", 1) == SAMPLER_REVISION
         trial[kk][0] += current
         if r.accepted:
@@ -386,5 +383,5 @@ def run_build(plan: BuildPlan, progress=None) -> dict:
     # Also when the build ended on its own after a late STOP: the next run must not stop.
     (plan.out / STOP_FILE).unlink(missing_ok=True)
     return {"accepted": accepted, "rejected": rejected, "stopped": stopping,
-            "starved": {kk: {"accepted": accepted[kk], "attempted": attempted[kk]}
+            "starved": {kk: {"accepted": trial[kk][1], "attempted": trial[kk][0]}
                         for kk in accepted if starved(kk)}}

@@ -87,8 +87,9 @@ def cmd_build(args: argparse.Namespace) -> int:
         return 1
     bar.close()
     for kk, c in result.get("starved", {}).items():
-        print(f"warning: {kk}: {c['accepted']} of {c['attempted']} drapes accepted; the cell "
-              "gets no more shards (fix its designs or drape settings first)", file=sys.stderr)
+        print(f"warning: {kk}: {c['accepted']} of {c['attempted']} drapes of this sampler "
+              "revision accepted; the cell gets no more shards (fix its designs or drape "
+              "settings first)", file=sys.stderr)
     if result.get("stopped"):
         print(f"stopped on request ({STOP_FILE} in {plan.out}) after the shards in flight; "
               "the same command goes on from here", file=sys.stderr)
