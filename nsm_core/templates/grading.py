@@ -81,18 +81,15 @@ def grade_to_body(pattern: SewingPattern, garment_type: str, landmarks: dict | N
     axis_z = 0.5 * (landmarks["waist"]["front_z"] + landmarks["waist"]["back_z"])
     out = pattern.copy()
     bands = [n for n in out.panels if n.startswith("wb_")]
-    if bands:
-        names = bands
-        girth, top = waist_opening(out, bands)
-        body = body_girth_at(top, landmarks)
-        target = max(girth, body + BAND_EASE_CM)
-    elif garment_type.startswith("skirt"):
-        names = list(out.panels)
-        girth, top = waist_opening(out)
-        body = body_girth_at(top, landmarks)
-        target = float(np.clip(girth, body + SKIRT_WAIST_EASE[0], body + SKIRT_WAIST_EASE[1]))
-    else:
+    if not bands and not garment_type.startswith("skirt"):
         return out, {}
+    names = bands or list(out.panels)
+    girth, top = waist_opening(out, names)
+    body = body_girth_at(top, landmarks)
+    if bands:
+        target = max(girth, body + BAND_EASE_CM)
+    else:
+        target = float(np.clip(girth, body + SKIRT_WAIST_EASE[0], body + SKIRT_WAIST_EASE[1]))
     if not girth > 0.0 or abs(target - girth) < 0.05:
         return out, {}
     s = target / girth
