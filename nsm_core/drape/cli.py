@@ -55,11 +55,14 @@ def cmd_drape(args: argparse.Namespace) -> int:
 
     from ..errors import NSMError, PatternError
     from ..pattern.io import load_pattern
+    from ..pattern.placement import normalise_placement
     from .refine import refine_config
     from .sim import DrapeConfig, drape_pattern
 
     try:
-        pattern = load_pattern(args.pattern)
+        # Placed on our body as the app's physics does: a Korosteleva file, in her body's
+        # frame, otherwise draped down at the feet and passed the filter there.
+        pattern, placement = normalise_placement(load_pattern(args.pattern))
     except PatternError as exc:
         print(f"{args.pattern}: {exc}", file=sys.stderr)
         return 2
@@ -101,10 +104,13 @@ def cmd_drape(args: argparse.Namespace) -> int:
                "setup_seconds": round(res.setup_seconds, 3), "settled": res.settled,
                "init": args.init or None, "start_seconds": round(start_s, 3),
                "accepted": bool(q.accepted), "reason": q.reason,
-               **{k: round(float(v), 4) for k, v in q.figures.items()}}
+               **{k: round(float(v), 4) for k, v in q.figures.items()},
+               "placement": placement.to_json()}
     if args.json:
         print(json.dumps(figures))
     else:
+        for note in placement.notes:
+            print(f"placement: {note}")
         print(f"{figures['vertices']} vertices, {figures['sim_seconds']} s simulated in "
               f"{figures['wall_seconds']} s (+{figures['setup_seconds']} s set-up)")
         print("accepted" if q.accepted else f"rejected: {q.reason}")

@@ -111,3 +111,29 @@ def test_nsm_drape_init(skirt, at_rest, tmp_path, capsys):
                              "--out", str(out)])
     assert bad.func(bad) == 2
     assert "cannot read mesh" in capsys.readouterr().err
+
+
+def test_nsm_drape_places_a_pattern_from_another_body_on_ours(tmp_path, capsys):
+    """A file in another body's frame (a Korosteleva tee sits ~1 m lower in ours) is placed
+    as the app's physics places it, not draped down at the feet."""
+    import trimesh
+
+    from nsm_core.drape.cli import add_commands
+    from nsm_core.pattern.io import save_pattern
+
+    tee = templates.default_pattern("tee")
+    for p in tee.panels.values():
+        p.translation = p.translation + np.array([0.0, -100.0, 0.0])
+    path = tmp_path / "low_tee.json"
+    save_pattern(tee, path)
+    parser = argparse.ArgumentParser(prog="nsm")
+    add_commands(parser.add_subparsers(dest="command", required=True))
+    out = tmp_path / "tee.obj"
+    args = parser.parse_args(["drape", str(path), "--out", str(out), "--edge-length",
+                              str(EDGE), "--seconds", "0.2", "--json"])
+    args.func(args)
+    fig = json.loads(capsys.readouterr().out)
+    assert fig["placement"]["moved"] and fig["placement"]["translation_cm"][1] == \
+        pytest.approx(100.0, abs=0.5)
+    top = trimesh.load(out, process=False, force="mesh").vertices[:, 1].max()
+    assert top > 130.0  # at the shoulders (side neck 145 cm), not around the shins
