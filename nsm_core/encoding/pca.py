@@ -36,7 +36,7 @@ DEFAULT_H = 12  # PCA components per group (the paper's h)
 PRESENCE_THRESHOLD = 0.5
 # cm: a component whose coefficient varies less than this moves the outline by less than
 # MIN_COMPONENT_STD/√(points) cm per point on the training set; it is left out.
-MIN_COMPONENT_STD = 1e-2
+MIN_COMPONENT_STD = 0.1
 
 
 @dataclass

@@ -337,3 +337,36 @@ def test_fits_the_template_library_within_half_a_centimetre():
     enc = PCAEncoder().fit(train)
     for grp, e in enc.reconstruction_error(test).items():
         assert e["mean"] <= 0.5, (grp, e)
+
+
+def test_directions_with_too_little_spread_get_no_component():
+    # A tee family varying in width, plus a hem corner jittered by a few hundredths of a
+    # centimetre: that jitter is noise, and whitening it would turn a 1 cm move of the
+    # corner in an unseen pattern into a coefficient of hundreds of σ.
+    from nsm_core.encoding.pca import MIN_COMPONENT_STD
+    from nsm_core.templates import default_pattern
+
+    base = default_pattern("tee")
+    rng = np.random.default_rng(0)
+
+    def family(jitter_cm: float) -> list:
+        out = []
+        for _ in range(40):
+            q = base.copy()
+            sx = rng.uniform(0.85, 1.15)
+            for p in q.panels.values():
+                p.vertices = p.vertices * [sx, 1.0]
+            q.panels["front"].vertices[0] += rng.normal(0.0, jitter_cm, 2)
+            out.append(q)
+        return out
+
+    def kept(enc) -> int:
+        return int((np.linalg.norm(enc.pca["shirt"].components, axis=1) > 0).sum())
+
+    quiet = PCAEncoder().fit(family(0.2 * MIN_COMPONENT_STD))
+    loud = PCAEncoder().fit(family(10 * MIN_COMPONENT_STD))
+    assert kept(quiet) == 1  # the width only
+    assert kept(loud) >= 2  # a real corner move gets its own component
+    far = base.copy()
+    far.panels["front"].vertices[0] += [1.0, 1.0]
+    assert np.abs(quiet.encode(far)[quiet.group_slice("shirt")]).max() < 10
