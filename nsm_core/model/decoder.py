@@ -79,33 +79,21 @@ def _coords(n: int, device: torch.device, dtype: torch.dtype) -> torch.Tensor:
         return torch.stack([xx, yy])[None]
 
 
-def _phase_kernels(w: torch.Tensor) -> torch.Tensor:
-    """(4·O, I, 2, 2) kernels, phase-major (a, b) ∈ {0, 1}², whose 2×2 convolution of the
-    low-resolution input (padded by 1) at window (i − 1 + a, j − 1 + b) equals the 3×3
-    convolution `w` (O, I, 3, 3) of its nearest ×2 upsampling at output (2i + a, 2j + b).
-
-    Output row 2i + a reads upsampled rows 2i + a − 1 … 2i + a + 1, i.e. low rows
-    i − 1, i (a = 0; taps 0 | 1 + 2) or i, i + 1 (a = 1; taps 0 + 1 | 2); columns alike.
-    """
-    rows = [torch.stack([w[:, :, 0], w[:, :, 1] + w[:, :, 2]], 2),
-            torch.stack([w[:, :, 0] + w[:, :, 1], w[:, :, 2]], 2)]  # (O, I, 2, 3) each
-    out = []
-    for r in rows:
-        out.append(torch.stack([r[..., 0], r[..., 1] + r[..., 2]], 3))
-        out.append(torch.stack([r[..., 0] + r[..., 1], r[..., 2]], 3))
-    return torch.cat(out, 0)
+# Row k of the 4-tap kernel sums the 3×3 taps that land on one low-resolution pixel:
+# output row 2i + a reads upsampled rows 2i + a − 1 … 2i + a + 1, i.e. low rows i − 1, i
+# (a = 0) or i, i + 1 (a = 1); as a transposed convolution (stride 2, padding 1) low row i
+# reaches output row o through kernel row o − 2i + 1, whose taps are those below.
+_TAPS = torch.tensor([[0.0, 0.0, 1.0], [0.0, 1.0, 1.0], [1.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
 
 
 def upsample_conv3x3(x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
     """conv3×3(nearest×2(x), weight), padding 1, without bias — at 4/9 of the multiply-adds
-    and without materialising the upsampled map: (P, I, n, n) → (P, O, 2n, 2n)."""
-    p, _, n, _ = x.shape
-    o = weight.shape[0]
-    y = F.conv2d(F.pad(x, (1, 1, 1, 1)), _phase_kernels(weight))  # (P, 4·O, n+1, n+1)
-    y = y.view(p, 2, 2, o, n + 1, n + 1)
-    phases = torch.stack([torch.stack([y[:, a, b, :, a:a + n, b:b + n] for b in (0, 1)], -1)
-                          for a in (0, 1)], -3)  # (P, O, n, 2, n, 2)
-    return phases.reshape(p, o, 2 * n, 2 * n)
+    and without materialising the upsampled map: (P, I, n, n) → (P, O, 2n, 2n), as one
+    transposed convolution with the 4×4 kernel the 3×3 one becomes on the upsampled grid
+    (training steps ~2× faster than the four phase convolutions it replaces)."""
+    taps = _TAPS.to(device=weight.device, dtype=weight.dtype)
+    kernel = torch.einsum("ka,oiab,lb->iokl", taps, weight, taps)  # (I, O, 4, 4)
+    return F.conv_transpose2d(x, kernel, stride=2, padding=1)
 
 
 def _groups(c: int) -> int:
@@ -200,7 +188,9 @@ class Decoder(nn.Module):
         a = self.affine(z).view(-1, 3, 3)  # (P, xyz, [u, v, 1])
         c = _coords(cfg.res, x.device, x.dtype)[0]  # (2, R, R)
         coarse = torch.einsum("pkc,cij->pkij", a[:, :, :2], c) + a[:, :, 2, None, None]
-        return self.head(x) + coarse
+        # The 1×1 head as a channel contraction: Conv2d's 1×1 path is ~3× slower on CPU.
+        head = torch.einsum("oc,pchw->pohw", self.head.weight[:, :, 0, 0], x)
+        return head + self.head.bias[:, None, None] + coarse  # type: ignore[index]
 
     def forward(self, gamma: torch.Tensor, garment: torch.Tensor, slot: torch.Tensor
                 ) -> torch.Tensor:

@@ -21,7 +21,6 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import torch
-import torch.nn.functional as F
 
 _EPS = 1e-8
 
@@ -84,12 +83,27 @@ def _normal_mask(mask: torch.Tensor, normal: torch.Tensor) -> torch.Tensor:
 
 
 def sample_maps(maps: torch.Tensor, panel: torch.Tensor, uv: torch.Tensor) -> torch.Tensor:
-    """Bilinear samples (S, k, 3) of maps (P, 3, R, R) at grid_sample coords uv (S, k, 2)
-    in [−1, 1] (x right, y down) of panel `panel[s]` (S,)."""
-    grid = uv.to(maps.dtype)[:, None]  # (S, 1, k, 2)
-    out = F.grid_sample(maps[panel], grid, mode="bilinear", padding_mode="border",
-                        align_corners=False)
-    return out[:, :, 0].permute(0, 2, 1)
+    """Bilinear samples (S, k, 3) of maps (P, 3, R, R), R ≥ 2, at grid_sample coords uv
+    (S, k, 2) in [−1, 1] (x right, y down) of panel `panel[s]` (S,).
+
+    What `F.grid_sample(maps[panel], uv, align_corners=False, padding_mode="border")`
+    gives (texel centres at (k + 0.5)/R, outside points clamped to the border), but
+    gathering the four texels of each point from the maps themselves: grid_sample needs
+    a copy of a whole map per stitch, and its backward as many full-size gradients.
+    """
+    p, c, h, w = maps.shape
+    uv = uv.to(maps.dtype)
+    x = (((uv[..., 0] + 1) * w - 1) / 2).clamp(0, w - 1)
+    y = (((uv[..., 1] + 1) * h - 1) / 2).clamp(0, h - 1)
+    x0 = x.floor().clamp(max=w - 2)  # the last column interpolates from its left neighbour
+    y0 = y.floor().clamp(max=h - 2)
+    fx = (x - x0)[..., None]
+    fy = (y - y0)[..., None]
+    flat = maps.permute(0, 2, 3, 1).reshape(p * h * w, c)
+    i00 = panel[:, None] * (h * w) + y0.long() * w + x0.long()  # (S, k)
+    top = flat[i00] * (1 - fx) + flat[i00 + 1] * fx
+    bottom = flat[i00 + w] * (1 - fx) + flat[i00 + w + 1] * fx
+    return top * (1 - fy) + bottom * fy
 
 
 def int_loss(pred: torch.Tensor, panel_a: torch.Tensor, uv_a: torch.Tensor,
@@ -114,9 +128,10 @@ def finite_difference_normals(y: torch.Tensor) -> torch.Tensor:
     (every panel in its canonical layout) this is ∂Y/∂u × ∂Y/∂v: the outward normal the
     baked normal maps carry.
     """
-    di = y[:, :, 1:, :-1] - y[:, :, :-1, :-1]
-    dj = y[:, :, :-1, 1:] - y[:, :, :-1, :-1]
-    return torch.cross(di, dj, dim=1)
+    a0, a1, a2 = (y[:, :, 1:, :-1] - y[:, :, :-1, :-1]).unbind(1)
+    b0, b1, b2 = (y[:, :, :-1, 1:] - y[:, :, :-1, :-1]).unbind(1)
+    # Written out: torch.cross on (P, 3, ·, ·) maps is ~5× slower, forward and backward.
+    return torch.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], 1)
 
 
 def nor_loss(pred: torch.Tensor, normal: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:

@@ -88,6 +88,34 @@ def test_sampling_matches_slot_frame_to_unit_at_texel_centres():
     assert v[0, 0, 0].item() == pytest.approx(2.5)
 
 
+def test_sampling_is_grid_sample_with_border_padding_values_and_gradients():
+    import torch.nn.functional as F
+
+    g = torch.Generator().manual_seed(0)
+    maps = torch.randn(5, 3, 8, 8, generator=g, dtype=torch.float64, requires_grad=True)
+    panel = torch.tensor([0, 3, 3, 4, 1, 0])
+    uv = torch.rand(6, 7, 2, generator=g, dtype=torch.float64) * 2.4 - 1.2  # some outside
+    uv[0, :4] = torch.tensor([[-1.0, -1.0], [1.0, 1.0], [1.0, -1.0], [0.9375, 0.9375]])
+    want = F.grid_sample(maps[panel], uv[:, None], mode="bilinear", padding_mode="border",
+                         align_corners=False)[:, :, 0].permute(0, 2, 1)
+    got = sample_maps(maps, panel, uv)
+    torch.testing.assert_close(got, want, rtol=0, atol=1e-12)
+    w = torch.randn(got.shape, generator=g, dtype=torch.float64)
+    g_want, = torch.autograd.grad((want * w).sum(), maps)
+    g_got, = torch.autograd.grad((got * w).sum(), maps)
+    torch.testing.assert_close(g_got, g_want, rtol=0, atol=1e-12)
+
+
+def test_finite_difference_normals_are_the_cross_product_of_the_differences():
+    from nsm_core.model.losses import finite_difference_normals
+
+    y = torch.randn(2, 3, 5, 5, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
+    di = y[:, :, 1:, :-1] - y[:, :, :-1, :-1]
+    dj = y[:, :, :-1, 1:] - y[:, :, :-1, :-1]
+    torch.testing.assert_close(finite_difference_normals(y), torch.cross(di, dj, dim=1),
+                               rtol=0, atol=1e-12)
+
+
 def test_int_loss_compares_the_paired_samples_of_both_sides():
     r = 8
     maps = torch.stack([_grid_map(r), _grid_map(r, z=5.0), _grid_map(r, z=-1.0)])
