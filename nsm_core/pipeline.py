@@ -33,7 +33,7 @@ from .pattern.model import SewingPattern
 from .readout import ReadoutMesh, readout
 from .swap import _default_template, swap_group, template_for_groups
 from .uv.frames import SlotFrame, is_mirrored, load_frames
-from .uv.garment import pattern_masks
+from .uv.garment import pattern_frames, pattern_masks
 
 MASK_SOURCES = ("pattern", "pca")
 
@@ -193,16 +193,19 @@ class GarmentModel:
         t1 = time.perf_counter()
         maps = self._decode_limited(gamma_d)
         t2 = time.perf_counter()
-        if pattern is None or masks == "pca":
-            if pattern is None:
-                pattern = self.pattern_from_gamma(gamma, template)
-            mask_maps = self.encoder.masks(gamma, self.res, self.frames)
-        elif masks == "pattern":
-            mask_maps = pattern_masks(pattern, self.res, self.frames)
-        else:
+        use_pca = pattern is None or masks == "pca"
+        if not use_pca and masks != "pattern":
             raise ValueError(f"masks must be one of {MASK_SOURCES}")
+        if pattern is None:
+            pattern = self.pattern_from_gamma(gamma, template)
+        # One set of frames for masks and readout (with panel frames: the pattern's own).
+        frames = pattern_frames(pattern, self.frames)
+        if use_pca:
+            mask_maps = self.encoder.masks(gamma, self.res, frames)
+        else:
+            mask_maps = pattern_masks(pattern, self.res, frames)
         t3 = time.perf_counter()
-        ro = readout(pattern, maps, mask_maps, self.frames)
+        ro = readout(pattern, maps, mask_maps, frames)
         t4 = time.perf_counter()
         self._trimmer.tick()
         ms = {"encode_ms": (t1 - t0) * 1e3, "decode_ms": (t2 - t1) * 1e3,
@@ -258,6 +261,7 @@ class GarmentModel:
 def mask_agreement(pattern: SewingPattern, encoder: PCAEncoder, res: int,
                    frames: dict[str, SlotFrame]) -> dict[str, float]:
     """Per slot, IoU of the PCA⁻¹ mask with the mask of the pattern's real outline (1 = same)."""
+    frames = pattern_frames(pattern, frames)
     real = pattern_masks(pattern, res, frames)
     pca = encoder.masks(encoder.encode(pattern), res, frames)
     out = {}

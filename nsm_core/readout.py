@@ -45,7 +45,8 @@ from .panels import slots_of
 from .pattern.geometry import edge_length, sample_edge, signed_area, wind_faces
 from .pattern.model import EdgeRef, SewingPattern
 from .pattern.stitching import sample_counts, stitch_reversed
-from .uv.frames import SlotFrame, is_mirrored, load_frames
+from .uv.frames import SlotFrame, is_mirrored
+from .uv.garment import pattern_frames
 from .uv.maps import bilinear_taps
 
 MIN_EDGE_SAMPLES = 3
@@ -413,7 +414,7 @@ def readout(pattern: SewingPattern, maps: dict[str, np.ndarray], masks: dict[str
     """
     from .panels import load_registry
 
-    frames = frames or load_frames()
+    frames = pattern_frames(pattern, frames)
     reg = load_registry()
     slot_index = {s: i for i, s in enumerate(reg.slot_names)}
     assign = slots_of(pattern)

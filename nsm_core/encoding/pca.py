@@ -24,7 +24,7 @@ from ..errors import EncodingError, ModelFileError
 from ..fileio import atomic_write_bytes, open_npz
 from ..panels import Registry, load_registry
 from ..pattern.model import SewingPattern
-from ..uv.frames import SlotFrame, load_frames
+from ..uv.frames import SlotFrame, fitted_frames, load_frames
 from ..uv.maps import rasterize_mask
 from .sampling import group_samples
 
@@ -230,10 +230,13 @@ class PCAEncoder:
 
     def masks(self, gamma: np.ndarray, res: int, frames: dict[str, SlotFrame] | None = None
               ) -> dict[str, np.ndarray]:
-        """Per present slot: (res, res) bool mask of the decoded outline in the slot's UV frame."""
-        frames = frames if frames is not None else load_frames()
+        """Per present slot: (res, res) bool mask of the decoded outline in the slot's UV frame
+        (for PanelFrames: in the frame fitted to that outline, unless `frames` are already
+        a garment's own, `uv.garment.pattern_frames`)."""
+        outlines = self.decode_outlines(gamma)
+        frames = fitted_frames(frames if frames is not None else load_frames(), outlines)
         out = {}
-        for slot, poly in self.decode_outlines(gamma).items():
+        for slot, poly in outlines.items():
             if slot not in frames:
                 raise EncodingError(f"no UV frame for slot '{slot}'")
             out[slot] = rasterize_mask(frames[slot].to_texel(poly, res), res)

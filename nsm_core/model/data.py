@@ -3,7 +3,8 @@
 Each garment is baked once per resolution into `DIR/cache_<res>/<id>.npz`: per present
 slot its mask (R, R) bool, UV-position map (R, R, 3) float32 cm and normal map
 (R, R, 3) float32; per stitch the two slots and k paired sample points of the stitched
-edges in grid_sample coordinates; and the pattern JSON (γ is computed from it with the
+edges in grid_sample coordinates; each slot's texel size (cm, its frame's: with panel
+frames it differs per garment); and the pattern JSON (γ is computed from it with the
 run's encoder). A cache file records the frames it was baked in: a file baked in other
 frames, or an unreadable one, is baked again.
 """
@@ -27,16 +28,20 @@ from ..pattern.geometry import panel_outline, sample_edge
 from ..pattern.io import pattern_from_dict, pattern_to_dict
 from ..pattern.model import SewingPattern
 from ..pattern.stitching import stitch_reversed
-from ..uv.frames import SlotFrame, fit_frames, panel_points_in_frame
+from ..uv.frames import PanelFrames, SlotFrame, fit_frames, panel_points_in_frame
+from ..uv.garment import pattern_frames
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2  # 2: texel sizes stored (panel frames differ per garment)
 STITCH_SAMPLES = 16  # paired points per stitched edge for L_int
 
 
 def frames_digest(frames: dict[str, SlotFrame]) -> str:
-    """SHA-1 of the frames (slot, origin, extent), to tell which frames a cache used."""
-    data = sorted((s, [round(v, 9) for v in f.origin], round(f.extent, 9))
-                  for s, f in frames.items())
+    """SHA-1 of the frames (slot, origin, extent; mode and margin for PanelFrames), to
+    tell which frames a cache used."""
+    data: list = sorted((s, [round(v, 9) for v in f.origin], round(f.extent, 9))
+                        for s, f in frames.items())
+    if isinstance(frames, PanelFrames):
+        data.append(["panel", round(frames.margin, 9)])
     return hashlib.sha1(json.dumps(data).encode()).hexdigest()
 
 
@@ -62,6 +67,7 @@ def stitch_uv(pattern: SewingPattern, frames: dict[str, SlotFrame], k: int = STI
     `stitch_reversed`; pass the box mesh's `stitch_reversed` for draped data).
     """
     reg = reg or load_registry()
+    frames = pattern_frames(pattern, frames)
     order = {s: i for i, s in enumerate(reg.slot_names)}
     slot_of = {name: a.slot for name, a in slots_of(pattern, reg).items()}
     rev = stitch_reversed(pattern) if reversed_ is None else list(reversed_)
@@ -104,13 +110,15 @@ def bake_item(garment, res: int, frames: dict[str, SlotFrame], k: int = STITCH_S
     if missing:
         raise ValueError(f"{garment.pattern.name}: no UV frame for slot(s) "
                          f"{', '.join(missing)} (refit the frames or pass --frames)")
-    maps = bake_garment(garment.pattern, garment.box, garment.positions, res, frames)
+    own = pattern_frames(garment.pattern, frames)
+    maps = bake_garment(garment.pattern, garment.box, garment.positions, res, own)
     slots = sorted(maps, key=order.__getitem__)
     rev = getattr(garment.box, "stitch_reversed", None) or None
-    st_slots, st_uv = stitch_uv(garment.pattern, frames, k, rev, reg)
+    st_slots, st_uv = stitch_uv(garment.pattern, own, k, rev, reg)
     return {
         "version": np.array(CACHE_VERSION),
         "frames": np.frombuffer(frames_digest(frames).encode(), np.uint8),
+        "texel_cm": np.array([own[s].cm_per_texel(res) for s in slots], dtype=np.float32),
         "pattern": np.frombuffer(json.dumps(pattern_to_dict(garment.pattern)).encode(),
                                  np.uint8),
         "slots": np.array([order[s] for s in slots], dtype=np.int64),
@@ -239,10 +247,8 @@ class MapDataset(Dataset):
         if self.gamma is None:
             raise RuntimeError("call set_encoder(encoder) before reading items")
         d = self._arrays(i)
-        texel = np.array([self.frames[self.reg.slot_names[s]].cm_per_texel(self.res)
-                          for s in d["slots"]], dtype=np.float32)
         return {"gamma": self.gamma[i], "slots": d["slots"], "mask": d["mask"],
-                "position": d["position"], "normal": d["normal"], "texel_cm": texel,
+                "position": d["position"], "normal": d["normal"], "texel_cm": d["texel_cm"],
                 "stitch_slots": d["stitch_slots"], "stitch_uv": d["stitch_uv"], "index": i}
 
 

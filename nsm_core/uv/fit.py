@@ -7,6 +7,9 @@ dataset v1's families and rewrites the shipped `assets/uv_frames.json`; `--space
 own, edits, gpg) samples design space v2 (`templates.space`), for a model trained on
 dataset v2 — write those with `--out RUN/uv_frames.json` so `nsm train --frames` uses them.
 `--check FRAMES` reports, instead, how much of the sampled panels falls outside given frames.
+`--per-panel` writes panel frames (`frames.PanelFrames`): the fitted slot windows stay in
+the file as the slots' design space, but each panel is baked, decoded and read out in a
+window fitted to its own outline.
 """
 
 from __future__ import annotations
@@ -19,7 +22,15 @@ import numpy as np
 
 from ..panels import slots_of
 from ..pattern.geometry import panel_outline
-from .frames import FRAMES_PATH, MARGIN, SlotFrame, fit_frames, panel_points_in_frame, save_frames
+from .frames import (
+    FRAMES_PATH,
+    MARGIN,
+    PanelFrames,
+    SlotFrame,
+    fit_frames,
+    panel_points_in_frame,
+    save_frames,
+)
 
 
 def _designs(t: str, ti: int, per_type: int, seed: int, space: str,
@@ -99,22 +110,32 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", type=Path, default=FRAMES_PATH)
     ap.add_argument("--check", type=Path, default=None, metavar="FRAMES",
                     help="report overflow of these frames instead of fitting new ones")
+    ap.add_argument("--per-panel", action="store_true",
+                    help="write panel frames (mode 'panel'): each panel is baked, decoded "
+                         "and read out in a window fitted to its own outline; the fitted "
+                         "slot windows are kept as the slots' design space")
     args = ap.parse_args(argv)
     if (args.space != "v1" and args.gpg_templates is None
             and "gpg" in resolve_spaces(args.space)):
         print("note: no --gpg-templates, the gpg space is left out", file=sys.stderr)
     outlines = collect_outlines(args.per_type, args.seed, args.space, args.gpg_templates)
     if args.check is not None:
-        for s, o in sorted(overflow(load_frames(str(args.check)), outlines).items()):
+        checked = load_frames(str(args.check))
+        if isinstance(checked, PanelFrames):
+            print(f"{args.check}: panel frames, fitted to each panel: nothing overflows")
+            return
+        for s, o in sorted(overflow(checked, outlines).items()):
             print(f"{s:22s} {o['panels_outside']:6.1%} of {len(outlines[s]):5d} panels "
                   f"outside, up to {o['max_beyond_cm']:5.1f} cm beyond")
         return
     frames = fit_frames(outlines, args.margin)
-    save_frames(frames, args.out)
+    save_frames(PanelFrames(frames, args.margin) if args.per_panel else frames, args.out)
     for s, f in frames.items():
+        own = np.median([np.ptp(q, axis=0).max() for q in outlines[s]]) * (1 + 2 * args.margin)
         print(f"{s:22s} extent {f.extent:6.1f} cm  s = {f.cm_per_texel(64):.2f} cm @64², "
-              f"{f.cm_per_texel(128):.2f} cm @128²")
-    print(f"wrote {args.out}")
+              f"{f.cm_per_texel(128):.2f} cm @128²; a median panel's own window "
+              f"{own:6.1f} cm, s = {own / 64:.2f} cm @64²")
+    print(f"wrote {args.out}" + (" (panel frames)" if args.per_panel else ""))
 
 
 if __name__ == "__main__":

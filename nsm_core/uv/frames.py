@@ -1,8 +1,17 @@
-"""A fixed affine frame per slot: pattern cm → map texels, resolution-independent.
+"""An affine frame per slot: pattern cm → map texels, resolution-independent.
 
 A frame is a square window `origin + [0, extent]²` cm of the slot's canonical 2D
 layout (clockwise panels mirrored in x, see docs/panel_slots.md). At resolution R the
 texel size is s = extent / R cm; texel (i, j) = row i from the top, column j.
+
+Two kinds of frame set. *Slot frames* (a plain dict, v1's model): one fixed window per
+slot, fitted to hold every panel the slot will see, so a small panel uses a small part of
+its map. *Panel frames* (`PanelFrames`, mode "panel" in the file): each panel's window is
+fitted to its own outline (`uv.garment.pattern_frames`), so every panel uses its whole map;
+design space v2's slot windows are 1.6-2.6× a median panel's own (hoods 89 cm for 39 cm
+panels), which at 64² doubled the error of a drape baked into maps and read back. D
+learns slot frames faster, though (docs/model.md, "Slot frames or panel frames"): they
+stay the default.
 """
 
 from __future__ import annotations
@@ -78,12 +87,41 @@ def fit_frames(outlines: dict[str, list[np.ndarray]], margin: float = MARGIN
     return frames
 
 
+class PanelFrames(dict):
+    """Slot frames (dict slot → SlotFrame) of a model whose maps are fitted to each panel:
+    the frame a garment's panel is baked, decoded and read out in is the square around its
+    own canonical outline with `margin` (`fit_frames` of that outline alone). The slot
+    frames say which slots the model has and hold the slot's design space."""
+
+    def __init__(self, frames: dict[str, SlotFrame], margin: float = MARGIN):
+        super().__init__(frames)
+        self.margin = float(margin)
+
+
+def fitted_frames(frames: dict[str, SlotFrame], outlines: dict[str, np.ndarray]
+                  ) -> dict[str, SlotFrame]:
+    """The frames one garment's slots use: `frames` itself for slot frames; for
+    PanelFrames, a frame fitted to each slot's canonical outline (K, 2) cm in `outlines`."""
+    if not isinstance(frames, PanelFrames):
+        return frames
+    return {slot: fit_frames({slot: [q]}, frames.margin)[slot] for slot, q in outlines.items()}
+
+
+def frames_mode(frames: dict[str, SlotFrame]) -> str:
+    """"panel" for PanelFrames, else "slot"."""
+    return "panel" if isinstance(frames, PanelFrames) else "slot"
+
+
 def save_frames(frames: dict[str, SlotFrame], path: Path = FRAMES_PATH) -> None:
-    """Write frames as JSON {slot: {origin, extent}}."""
+    """Write frames as JSON {units, [mode, margin,] frames: {slot: {origin, extent}}}."""
     from ..fileio import atomic_write_text
 
     data = {s: {"origin": list(f.origin), "extent": f.extent} for s, f in frames.items()}
-    atomic_write_text(path, json.dumps({"units": "cm", "frames": data}, indent=1) + "\n")
+    doc: dict = {"units": "cm"}
+    if isinstance(frames, PanelFrames):
+        doc.update(mode="panel", margin=frames.margin)
+    doc["frames"] = data
+    atomic_write_text(path, json.dumps(doc, indent=1) + "\n")
 
 
 @lru_cache(maxsize=4)
@@ -91,8 +129,15 @@ def load_frames(path: str | None = None) -> dict[str, SlotFrame]:
     """The shipped slot frames (`assets/uv_frames.json`)."""
     p = Path(path) if path else FRAMES_PATH
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))["frames"]
-        return {s: SlotFrame(s, (float(d["origin"][0]), float(d["origin"][1])),
-                             float(d["extent"])) for s, d in data.items()}
-    except (OSError, ValueError, KeyError, TypeError, IndexError) as exc:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+        frames = {s: SlotFrame(s, (float(d["origin"][0]), float(d["origin"][1])),
+                               float(d["extent"])) for s, d in doc["frames"].items()}
+        mode = doc.get("mode", "slot")
+        margin = float(doc.get("margin", MARGIN))
+    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError) as exc:
         raise ModelFileError(p, f"cannot read the slot UV frames ({exc})") from None
+    if mode == "panel":
+        return PanelFrames(frames, margin)
+    if mode != "slot":
+        raise ModelFileError(p, f"unknown UV frame mode {mode!r} (slot or panel)")
+    return frames

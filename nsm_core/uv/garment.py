@@ -10,7 +10,7 @@ from ..lru import LRU
 from ..panels import slots_of
 from ..pattern.geometry import panel_outline
 from ..pattern.model import Panel, SewingPattern
-from .frames import SlotFrame, load_frames, panel_points_in_frame
+from .frames import PanelFrames, SlotFrame, fitted_frames, load_frames, panel_points_in_frame
 from .maps import bake_panel_maps, rasterize_mask
 
 OUTLINE_SAMPLES = 32  # points per edge when rasterising a mask
@@ -29,13 +29,36 @@ class SlotMaps:
 
 
 _MASKS: LRU[np.ndarray] = LRU(512)
+_OUTLINES: LRU[np.ndarray] = LRU(512)
+
+
+def canonical_outline(panel: Panel) -> np.ndarray:
+    """(K, 2) cm: the panel's outline in its slot's canonical layout, OUTLINE_SAMPLES
+    points per edge (memoised, read-only) — what its mask and its own frame are made of."""
+    def compute() -> np.ndarray:
+        pts = panel_points_in_frame(panel, panel_outline(panel, OUTLINE_SAMPLES))
+        pts.setflags(write=False)
+        return pts
+
+    return _OUTLINES.get(panel.geometry_key(), compute)
+
+
+def pattern_frames(pattern: SewingPattern, frames: dict[str, SlotFrame] | None = None
+                   ) -> dict[str, SlotFrame]:
+    """The frames the pattern's slots are baked, decoded and read out in: `frames`
+    (default the shipped ones) as they are for slot frames; for PanelFrames, one fitted to
+    each panel's own outline (`frames.fitted_frames`). Idempotent."""
+    frames = frames if frames is not None else load_frames()
+    if not isinstance(frames, PanelFrames):
+        return frames
+    return fitted_frames(frames, {a.slot: canonical_outline(pattern.panels[name])
+                                  for name, a in slots_of(pattern).items()})
 
 
 def panel_mask(panel: Panel, frame: SlotFrame, res: int) -> np.ndarray:
-    """(R, R) bool mask of one panel's real outline in its slot frame (memoised)."""
+    """(R, R) bool mask of one panel's real outline in its frame (memoised)."""
     def compute() -> np.ndarray:
-        pts = panel_points_in_frame(panel, panel_outline(panel, OUTLINE_SAMPLES))
-        mask = rasterize_mask(frame.to_texel(pts, res), res)
+        mask = rasterize_mask(frame.to_texel(canonical_outline(panel), res), res)
         mask.setflags(write=False)  # shared by every caller: nobody may change it
         return mask
 
@@ -45,7 +68,7 @@ def panel_mask(panel: Panel, frame: SlotFrame, res: int) -> np.ndarray:
 def pattern_masks(pattern: SewingPattern, res: int, frames: dict[str, SlotFrame] | None = None
                   ) -> dict[str, np.ndarray]:
     """(R, R) bool mask per slot, rasterised from the pattern's real outlines."""
-    frames = frames or load_frames()
+    frames = pattern_frames(pattern, frames)
     return {a.slot: panel_mask(pattern.panels[name], frames[a.slot], res)
             for name, a in slots_of(pattern).items()}
 
@@ -64,7 +87,7 @@ def bake_garment(pattern: SewingPattern, box, positions: np.ndarray, res: int,
                  frames: dict[str, SlotFrame] | None = None, normals: bool = True
                  ) -> dict[str, SlotMaps]:
     """Bake every slot of a draped garment: `box` its BoxMesh, positions (N, 3) cm."""
-    frames = frames or load_frames()
+    frames = pattern_frames(pattern, frames)
     masks = pattern_masks(pattern, res, frames)
     out = {}
     for name, a in slots_of(pattern).items():

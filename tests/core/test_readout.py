@@ -9,6 +9,8 @@ from nsm_core import metrics
 from nsm_core.panels import slots_of
 from nsm_core.readout import extend_first_order, readout
 from nsm_core.uv import bake_garment, load_frames
+from nsm_core.uv.frames import PanelFrames
+from nsm_core.uv.garment import pattern_frames
 
 # One type per body region and seam layout; skirt_2_panels has the coarsest frame.
 TYPES = ("tee", "jacket_hood", "jumpsuit_sleeveless", "skirt_4_panels", "wb_pants_straight",
@@ -29,12 +31,13 @@ def _garment(dataset, garment_type: str):
     return dataset.load(recs[0])
 
 
-def _gt_readout(g, res: int):
-    frames = load_frames()
+def _gt_readout(g, res: int, frames=None):
+    frames = frames if frames is not None else load_frames()
     baked = bake_garment(g.pattern, g.box, g.positions, res, frames, normals=False)
     ro = readout(g.pattern, {s: m.position for s, m in baked.items()},
                  {s: m.mask for s, m in baked.items()}, frames)
-    coarsest = max(frames[a.slot].cm_per_texel(res) for a in slots_of(g.pattern).values())
+    own = pattern_frames(g.pattern, frames)
+    coarsest = max(own[a.slot].cm_per_texel(res) for a in slots_of(g.pattern).values())
     return ro, coarsest
 
 
@@ -71,6 +74,22 @@ def test_readout_of_ground_truth_maps_reproduces_the_drape(dataset, garment_type
     _, uses = np.unique(edges, axis=0, return_counts=True)
     assert uses.max() <= 2
     assert len(mesh.split(only_watertight=False)) == 1  # the seam strips join every panel
+
+
+@pytest.mark.parametrize("garment_type", ("tee", "skirt_2_panels"))
+def test_panel_frames_read_the_drape_back_closer_than_slot_frames(dataset, garment_type):
+    # Each panel baked into a window around its own outline uses its whole map: at 64²
+    # the drape read back from its own maps comes out closer than through the slot's
+    # fixed window (the 2-panel skirt's holds full-circle hems: 4 cm texels at 64²).
+    g = _garment(dataset, garment_type)
+    gt = g.box.to_trimesh(g.positions)
+    slot_ro, slot_s = _gt_readout(g, 64)
+    panel_ro, panel_s = _gt_readout(g, 64, PanelFrames(load_frames()))
+    assert panel_s < slot_s
+    assert metrics.point_to_surface(panel_ro.mesh, gt) < metrics.point_to_surface(slot_ro.mesh, gt)
+    assert np.median(panel_ro.raw_seam_gaps) <= np.median(slot_ro.raw_seam_gaps)
+    assert np.isfinite(panel_ro.mesh.vertices).all()
+    assert len(panel_ro.mesh.split(only_watertight=False)) == 1
 
 
 def test_seams_close_at_64_too(dataset):

@@ -122,3 +122,32 @@ def test_nsm_train_command(dataset_dir, tmp_path, capsys):
     assert cfg["weights"]["nor"] == 0.1 and cfg["max_steps"] == 1
     bad = parser.parse_args(["train", "--data", str(tmp_path / "none"), "--out", str(run)])
     assert bad.func(bad) == 1
+
+
+def test_a_run_on_panel_frames_bakes_each_panel_in_its_own_window(dataset_dir, tmp_path):
+    from nsm_core.model.data import CACHE_VERSION
+    from nsm_core.model.train import load_run, train
+    from nsm_core.pipeline import GarmentModel
+    from nsm_core.uv.frames import PanelFrames, frames_mode, load_frames, save_frames
+
+    frames_file = tmp_path / "panel_frames.json"
+    save_frames(PanelFrames(load_frames()), frames_file)
+    run = tmp_path / "run"
+    train(_cfg(dataset_dir, run, epochs=1, frames=str(frames_file)), progress=False,
+          log=lambda s: None)
+    _, _, frames = load_run(run)
+    assert frames_mode(frames) == "panel"
+    # Texel sizes are the garment's own: panels of one slot differ between garments.
+    sizes: dict[int, set[float]] = {}
+    for f in sorted((dataset_dir / "cache_32").glob("*.npz")):
+        with np.load(f) as z:
+            if int(z["version"]) != CACHE_VERSION:
+                continue
+            for slot, s in zip(z["slots"], z["texel_cm"], strict=True):
+                sizes.setdefault(int(slot), set()).add(round(float(s), 6))
+    assert sizes and max(len(v) for v in sizes.values()) > 1
+    # The run meshes a pattern through the same frames (masks and readout agree).
+    from nsm_core.templates import default_pattern
+
+    res = GarmentModel.from_run(run).mesh(default_pattern("tee"))
+    assert np.isfinite(res.readout.mesh.vertices).all() and len(res.readout.mesh.faces) > 100

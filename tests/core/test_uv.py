@@ -111,3 +111,41 @@ def test_v2_frames_hold_v2_designs_and_overflow_is_measured(tmp_path):
     got = overflow(frames, out)["skirt_front"]
     assert got["panels_outside"] == 1.0 and abs(got["max_beyond_cm"] - 5.0) < 1e-9
     assert overflow({}, out)["skirt_front"]["panels_outside"] == 1.0
+
+
+def test_panel_frames_fit_each_panel_and_survive_a_file_round_trip(tmp_path):
+    from nsm_core.templates import default_pattern
+    from nsm_core.uv.frames import PanelFrames, frames_mode, load_frames, save_frames
+    from nsm_core.uv.garment import canonical_outline, pattern_frames, pattern_masks
+
+    slots = load_frames()
+    path = tmp_path / "uv_frames.json"
+    save_frames(PanelFrames(slots, margin=0.1), path)
+    frames = load_frames(str(path))
+    assert frames_mode(frames) == "panel" and frames.margin == pytest.approx(0.1)
+    assert dict(frames) == dict(slots)
+    save_frames(slots, tmp_path / "slot.json")
+    assert frames_mode(load_frames(str(tmp_path / "slot.json"))) == "slot"
+
+    tee = default_pattern("tee")
+    assert pattern_frames(tee, slots) is slots  # slot frames: unchanged
+    own = pattern_frames(tee, frames)
+    assert pattern_frames(tee, own) is own  # a garment's own frames: idempotent
+    from nsm_core.panels import slots_of
+
+    for name, a in slots_of(tee).items():
+        q = canonical_outline(tee.panels[name])
+        f = own[a.slot]
+        # The window is the outline's bounding square with the margin on its longer side.
+        assert f.extent == pytest.approx(np.ptp(q, axis=0).max() * 1.2)
+        t = f.to_texel(q, 64)
+        assert t.min() >= 64 * 0.1 / 1.2 - 1e-6 and t.max() <= 64 * 1.1 / 1.2 + 1e-6
+        assert f.extent < slots[a.slot].extent  # the slot window is larger
+    # A panel moved within its slot keeps its mask in its own frame, not in the slot's.
+    moved = tee.copy()
+    moved.panels["front"].vertices = moved.panels["front"].vertices + [6.0, -4.0]
+    slot_of = slots_of(tee)["front"].slot
+    m0, m1 = pattern_masks(tee, 64, frames)[slot_of], pattern_masks(moved, 64, frames)[slot_of]
+    assert np.array_equal(m0, m1)
+    assert not np.array_equal(pattern_masks(tee, 64, slots)[slot_of],
+                              pattern_masks(moved, 64, slots)[slot_of])
