@@ -275,7 +275,19 @@ _REJECT_STUDY = [
      "body's 68 cm waist) cannot hold heavy legs: a palazzo reject (78.5 cm waist, slid "
      "14 cm, p99 1.53) redrawn at 72 cm rested in 1.1 s (3.7 cm below its placement, p99 "
      "1.16), and a second palazzo design (drawn at 80.6) rested at 72 cm too, so revision "
-     "4 cuts such legs with a 72-74 cm waist.")]
+     "4 cuts such legs with a 72-74 cm waist."),
+    "",
+    ("Session 9: *short hoods do not rest.* Over the 160 hooded own and edits drapes, hoods "
+     "under 34 cm tall passed 22 of 60 (137 s of CPU per accepted drape), 34 cm and taller "
+     "70 of 100 (48 s); at revision 4 the edited hooded tees passed 3 of 10, all three with "
+     "hoods of 39-42 cm, the seven rejects 28-34 cm. The body's head is 25.6 cm from the "
+     "neck base to the crown: a shorter hood cannot go over it, sits crumpled at the neck "
+     "and keeps moving. Revision 5 draws hoods of 34-46 cm (v1: 30-42). Also measured: gpg "
+     "`wb_pants_straight` rejects of revision 4 (3 of 10) are the two with the thinnest "
+     "bands (2.6 and 3.2 cm, below one 4.5 cm pre-drape triangle) and a positive "
+     "`crotch_depth`, which slid 39 and 55 cm (the second was at the knees already when "
+     "the coarse pre-drape handed over), and a long-legged one that crept; the gathering "
+     "(pants top ÷ band, 1.5-2.3) does not decide it. Left as it is.")]
 
 
 def _profile_lines(build: dict) -> list[str]:
@@ -312,7 +324,8 @@ def _profile_lines(build: dict) -> list[str]:
 _REVISIONS = {1: "the first sampler (sessions 4-7)",
               2: "gpg designs graded to the body's waist",
               3: "as 2, and hooded designs without deep V or narrow necks",
-              4: "as 3, and own trousers with heavy (palazzo) legs cut with a snug waist"}
+              4: "as 3, and own trousers with heavy (palazzo) legs cut with a snug waist",
+              5: "as 4, and hoods tall enough to go over the head (34-46 cm)"}
 
 
 def _revision_lines(recs) -> list[str]:

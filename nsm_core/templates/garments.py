@@ -111,8 +111,13 @@ NARROW_BY_TYPE: dict[str, dict[str, tuple[float, float]]] = {
 # lower front cuts through the front panel before the first step (own space, 90 hooded
 # designs: V ≥ 20 cm crossed in 61 %, V < 12 cm with a neck ≥ 16 cm in 4 %), and the
 # penetration-free pre-drape keeps the crossing (such drapes do not come to rest).
+# A hood shorter than ~34 cm cannot go over this body's head (25.6 cm from the neck base
+# to the crown, more along the back of the head): it sits crumpled around the neck and
+# does not come to rest. Over 160 hooded v2 drapes (sessions 7-8), hoods under 34 cm
+# passed 22 of 60 (137 s of CPU per accepted drape), 34 cm and taller 70 of 100 (48 s).
 NARROW_HOODED: dict[str, tuple[float, float]] = {"front_neck_depth": (1.0, 14.0),
-                                                 "neck_width": (16.0, 32.0)}
+                                                 "neck_width": (16.0, 32.0),
+                                                 "hood_height": (34.0, 46.0)}
 
 
 # Heavy legs need a snug waist: own-space trousers whose hem width × inseam exceeds

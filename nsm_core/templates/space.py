@@ -61,8 +61,9 @@ def resolve_spaces(spec: str) -> list[str]:
 # What the samplers draw changed at each revision (records without one are revision 1):
 # 2 — gpg designs graded to our body at the waist (`grading`); 3 — hooded designs of the
 # own space without deep V or narrow necks (`garments.NARROW_HOODED`); 4 — own trousers
-# with heavy legs get a snug waist (`garments.coupled`).
-SAMPLER_REVISION = 4
+# with heavy legs get a snug waist (`garments.coupled`); 5 — hoods of the own space tall
+# enough to go over the head (`garments.NARROW_HOODED`, hood_height from 34 cm).
+SAMPLER_REVISION = 5
 
 
 def sample_design(space: str, garment_type: str, rng: np.random.Generator,
