@@ -204,14 +204,18 @@ def test_selecting_a_panel_shows_name_slot_and_group(make_window, qtbot):
 def test_hovered_edge_shows_its_length(make_window, qtbot):
     w = make_window()
     view = w.pattern_view
+    from nsm_core.pattern.geometry import edge_length
+
     p = load_pattern(TEE).panels["front"]
-    mid = (p.vertices[4] + p.vertices[5]) / 2  # the hem, 54 cm
+    mid = (p.vertices[4] + p.vertices[5]) / 2  # the hem (a straight edge)
+    hem = next(e for e in p.edges if (e.start, e.end) == (4, 5))
+    assert hem.kind == "straight"
     # Bring it to the view centre: pytest-xvfb's default screen (800×600) is smaller than
     # the window, and hover events off the screen are not delivered.
     view.centerOn(view.scene_point("front", mid))
     qtbot.mouseMove(view.viewport(), view.mapFromScene(view.scene_point("front", mid)))
     qtbot.wait(20)
-    assert "54.0 cm" in view._length_tag.text()
+    assert f"{edge_length(p, hem):.1f} cm" in view._length_tag.text()
 
 
 def test_swap_group_remove_and_add_back(make_window, qtbot):

@@ -120,6 +120,19 @@ def test_shipped_spaces_cover_their_own_designs():
     assert np.mean(inside_v1_wide) < np.mean(inside_v2)  # v1 does not know the wide designs
 
 
+def test_bundled_examples_are_inside_the_shipped_models_space():
+    # The examples were drawn with an earlier template whose panels sat 5-7 cm elsewhere in
+    # their own 2D frame: the shipped tee opened "outside what the model was trained on".
+    from nsm_core.assets import EXAMPLES_DIR
+
+    v1 = load_space("v1")
+    files = sorted(EXAMPLES_DIR.glob("*.json"))
+    assert files
+    for f in files:
+        c = v1.coverage(load_pattern(f))
+        assert c.inside, (f.name, c.reason)
+
+
 @pytest.mark.parametrize("path", reference_params(), ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_reference_patterns_inside_v2(path):
     from ..plugins.reference import require_reference
