@@ -115,8 +115,9 @@ def int_loss(pred: torch.Tensor, panel_a: torch.Tensor, uv_a: torch.Tensor,
     """
     if len(panel_a) == 0:
         return pred.sum() * 0.0
-    ya = sample_maps(pred, panel_a, uv_a)
-    yb = sample_maps(pred, panel_b, uv_b)
+    # Both sides in one lookup: one flattened copy of the maps instead of two.
+    y = sample_maps(pred, torch.cat([panel_a, panel_b]), torch.cat([uv_a, uv_b]))
+    ya, yb = y.split(len(panel_a))
     return (ya - yb).abs().sum(-1).mean()
 
 
