@@ -107,11 +107,6 @@ def fitted_frames(frames: dict[str, SlotFrame], outlines: dict[str, np.ndarray]
     return {slot: fit_frames({slot: [q]}, frames.margin)[slot] for slot, q in outlines.items()}
 
 
-def frames_mode(frames: dict[str, SlotFrame]) -> str:
-    """"panel" for PanelFrames, else "slot"."""
-    return "panel" if isinstance(frames, PanelFrames) else "slot"
-
-
 def save_frames(frames: dict[str, SlotFrame], path: Path = FRAMES_PATH) -> None:
     """Write frames as JSON {units, [mode, margin,] frames: {slot: {origin, extent}}}."""
     from ..fileio import atomic_write_text

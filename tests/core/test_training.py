@@ -128,7 +128,7 @@ def test_a_run_on_panel_frames_bakes_each_panel_in_its_own_window(dataset_dir, t
     from nsm_core.model.data import CACHE_VERSION
     from nsm_core.model.train import load_run, train
     from nsm_core.pipeline import GarmentModel
-    from nsm_core.uv.frames import PanelFrames, frames_mode, load_frames, save_frames
+    from nsm_core.uv.frames import PanelFrames, load_frames, save_frames
 
     frames_file = tmp_path / "panel_frames.json"
     save_frames(PanelFrames(load_frames()), frames_file)
@@ -136,7 +136,7 @@ def test_a_run_on_panel_frames_bakes_each_panel_in_its_own_window(dataset_dir, t
     train(_cfg(dataset_dir, run, epochs=1, frames=str(frames_file)), progress=False,
           log=lambda s: None)
     _, _, frames = load_run(run)
-    assert frames_mode(frames) == "panel"
+    assert isinstance(frames, PanelFrames)
     # Texel sizes are the garment's own: panels of one slot differ between garments.
     sizes: dict[int, set[float]] = {}
     for f in sorted((dataset_dir / "cache_32").glob("*.npz")):

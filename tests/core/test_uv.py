@@ -115,17 +115,17 @@ def test_v2_frames_hold_v2_designs_and_overflow_is_measured(tmp_path):
 
 def test_panel_frames_fit_each_panel_and_survive_a_file_round_trip(tmp_path):
     from nsm_core.templates import default_pattern
-    from nsm_core.uv.frames import PanelFrames, frames_mode, load_frames, save_frames
+    from nsm_core.uv.frames import PanelFrames, load_frames, save_frames
     from nsm_core.uv.garment import canonical_outline, pattern_frames, pattern_masks
 
     slots = load_frames()
     path = tmp_path / "uv_frames.json"
     save_frames(PanelFrames(slots, margin=0.1), path)
     frames = load_frames(str(path))
-    assert frames_mode(frames) == "panel" and frames.margin == pytest.approx(0.1)
+    assert isinstance(frames, PanelFrames) and frames.margin == pytest.approx(0.1)
     assert dict(frames) == dict(slots)
     save_frames(slots, tmp_path / "slot.json")
-    assert frames_mode(load_frames(str(tmp_path / "slot.json"))) == "slot"
+    assert not isinstance(load_frames(str(tmp_path / "slot.json")), PanelFrames)
 
     tee = default_pattern("tee")
     assert pattern_frames(tee, slots) is slots  # slot frames: unchanged
