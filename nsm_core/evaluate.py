@@ -13,6 +13,9 @@ panel ids and pattern UVs). All distances are in cm.
   differences we want to see.
 - **P2S**: mean distance from points sampled on the prediction to the true surface.
 - **MGLE**: `metrics.mgle`, 20 corresponding points (same panel, nearest pattern point).
+- **Normal error** (`normal_deg`): `metrics.normal_error`, the mean angle between the
+  vertex normals of 2000 corresponding points, degrees: folds and creases in the wrong
+  place show here long before they move the distances.
 - **Readout checks**: seam closure (distance between the two vertices of every stitched
   pair), the same before the readout closed the seams (`seam_raw_*`: how far apart the
   decoder's maps put the two sides), vertices with NaN coordinates, and whether
@@ -57,6 +60,8 @@ ALL_ROW = "All"
 UNSEEN_ROW = "unseen"
 MASK_SOURCES: tuple[str, ...] = ("pattern", "pca")
 METRICS: tuple[str, ...] = ("chamfer", "p2s", "mgle")
+# Beside the paper's three: the point-cloud Chamfer and the normal error (degrees).
+SHAPE_EXTRAS: tuple[str, ...] = ("chamfer_points", "normal_deg")
 # Surface checks of the read-out mesh itself: share of vertices inside the body (signed
 # distance < 0; `_raw`: before the readout's safety net pushed them out) and the welded
 # max-edge ratio (spikes, tears).
@@ -131,12 +136,15 @@ def uv_present(ro: ReadoutMesh) -> bool:
 def score_mesh(pred: trimesh.Trimesh, pred_panel: np.ndarray, pred_uv: np.ndarray,
                gt: trimesh.Trimesh, gt_panel: np.ndarray, gt_uv: np.ndarray,
                seed: int = 0, n: int = SURFACE_SAMPLES) -> dict[str, float]:
-    """Chamfer (surface, symmetric), P2S, MGLE and the point-cloud Chamfer, cm."""
+    """Chamfer (surface, symmetric), P2S, MGLE and the point-cloud Chamfer, cm; the
+    normal error, degrees."""
     p2s = metrics.point_to_surface(pred, gt, n, seed)
     back = metrics.point_to_surface(gt, pred, n, seed + 1)
     return {"chamfer": 0.5 * (p2s + back), "p2s": p2s,
             "mgle": metrics.mgle(pred, pred_panel, pred_uv, gt, gt_panel, gt_uv, seed=seed),
-            "chamfer_points": metrics.chamfer_points(pred, gt, seed=seed)}
+            "chamfer_points": metrics.chamfer_points(pred, gt, seed=seed),
+            "normal_deg": metrics.normal_error(pred, pred_panel, pred_uv, gt, gt_panel, gt_uv,
+                                               seed=seed)}
 
 
 def score_readout(ro: ReadoutMesh, gt: trimesh.Trimesh, gt_panel: np.ndarray,
@@ -147,7 +155,7 @@ def score_readout(ro: ReadoutMesh, gt: trimesh.Trimesh, gt_panel: np.ndarray,
     out: dict = {"nan_vertices": nan, "uv_present": uv_present(ro),
                  "vertices": len(v), "faces": len(ro.mesh.faces)}
     if nan:  # the metrics would be NaN or fail; count the garment, do not score it
-        out.update(dict.fromkeys(METRICS + ("chamfer_points",) + SURFACE_CHECKS, math.nan))
+        out.update(dict.fromkeys(METRICS + SHAPE_EXTRAS + SURFACE_CHECKS, math.nan))
     else:
         out.update(score_mesh(ro.mesh, ro.panel_id, ro.uv, gt, gt_panel, gt_uv, seed))
         out["body_contact"] = metrics.inside_share(ro.mesh)
@@ -237,7 +245,7 @@ def aggregate(scores: list[GarmentScore], source: str) -> dict:
     pooled over every stitched pair (median, p95), NaN vertices summed, UVs on all."""
     have = [s for s in scores if source in s.scores]
     out: dict = {"n": len(have)}
-    for k in METRICS + ("chamfer_points",) + SURFACE_CHECKS:
+    for k in METRICS + SHAPE_EXTRAS + SURFACE_CHECKS:
         out[k] = _nanmean([s.scores[source].get(k) for s in have])
     for k in SURFACE_CHECKS:
         vals = [x for s in have if (x := s.scores[source].get(k)) is not None
@@ -358,15 +366,16 @@ def _f(v, width: int = 7, digits: int = 3) -> str:
 
 
 def format_table(report: dict, title: str = "") -> str:
-    """Table 3 as text: one line per row, Chamfer/P2S/MGLE per source (cm), share of
-    vertices inside the body (%), worst welded max-edge ratio, mask IoU."""
+    """Table 3 as text: one line per row, Chamfer/P2S/MGLE per source (cm), normal error
+    (degrees), share of vertices inside the body (%), worst welded max-edge ratio, mask IoU."""
     sources = report["sources"]
     head = f"{'category':<10} {'n':>4}"
     sub = f"{'':<10} {'':>4}"
     for src in sources:
         label = {"pattern": "pattern masks", "pca": "PCA⁻¹ masks"}.get(src, src)
-        head += f" | {label:^38}"
-        sub += f" | {'Chamfer':>7} {'P2S':>7} {'MGLE':>7} {'inside%':>7} {'edge×':>6}"
+        head += f" | {label:^46}"
+        sub += (f" | {'Chamfer':>7} {'P2S':>7} {'MGLE':>7} {'normal°':>7} {'inside%':>7} "
+                f"{'edge×':>6}")
     if "pca" in sources:
         head += f" | {'mask':>6}"
         sub += f" | {'IoU':>6}"
@@ -379,7 +388,8 @@ def format_table(report: dict, title: str = "") -> str:
         for src in sources:
             a = row[src]
             contact = None if a.get("body_contact") is None else 100 * a["body_contact"]
-            line += " | " + " ".join(_f(a[k]) for k in METRICS) + " " + _f(contact, 7, 2) \
+            line += " | " + " ".join(_f(a[k]) for k in METRICS) + " " \
+                + _f(a.get("normal_deg"), 7, 2) + " " + _f(contact, 7, 2) \
                 + " " + _f(a.get("max_edge_ratio_max"), 6, 1)
         if "pca" in sources:
             line += " | " + _f(row["mask_iou"], 6)
@@ -425,15 +435,57 @@ def format_table(report: dict, title: str = "") -> str:
 
 # ---- Table 4: the loss ablation --------------------------------------------------------
 
-def ablation_rows() -> list[tuple[str, str, LossWeights]]:
-    """(folder, label, LossWeights) of Table 4's four rows: L_rec; + L_inn; + L_int; + L_nor."""
+def ablation_rows(weights: LossWeights | None = None) -> list[tuple[str, str, LossWeights]]:
+    """(folder, label, LossWeights) of Table 4's four rows: L_rec; + L_inn; + L_int; + L_nor,
+    each term at its weight in `weights` once it is on (default: the paper's)."""
     from .model.losses import LossWeights
 
-    d = LossWeights()
+    d = weights or LossWeights()
     return [("rec", "L_rec", LossWeights(d.rec, 0.0, 0.0, 0.0)),
             ("rec_inn", "+ L_inn", LossWeights(d.rec, d.inn, 0.0, 0.0)),
             ("rec_inn_int", "+ L_int", LossWeights(d.rec, d.inn, d.int, 0.0)),
             ("full", "+ L_nor (full)", LossWeights(d.rec, d.inn, d.int, d.nor))]
+
+
+def ablation_run_dir(out: Path, folder: str, seed: int, seeds: Sequence[int]) -> Path:
+    """`out/<row>` for the first training seed, `out/<row>_seed<k>` for each further one."""
+    return out / folder if seed == seeds[0] else out / f"{folder}_seed{seed}"
+
+
+# Table 4's figures per row (All row unless `unseen_`), which `ablation_summary` spreads.
+ABLATION_FIGURES: tuple[str, ...] = ("chamfer", "p2s", "mgle", "normal_deg", "seam_raw_median",
+                                     "seam_raw_p95", "max_edge_ratio", "unseen_chamfer")
+
+
+def _ablation_figures(rep: dict) -> dict[str, float | None]:
+    a = rep["rows"][ALL_ROW]["pattern"]
+    u = rep["rows"][UNSEEN_ROW]["pattern"]
+    out = {k: a.get(k) for k in ABLATION_FIGURES if not k.startswith("unseen_")}
+    out["unseen_chamfer"] = u.get("chamfer")
+    return out
+
+
+def ablation_summary(by_seed: dict[int, dict]) -> dict[str, dict]:
+    """{figure: {mean, min, max, values}} over one row's per-seed reports: the spread
+    over training seeds is the noise a row-to-row difference must beat."""
+    figs = [_ablation_figures(rep) for rep in by_seed.values()]
+    out = {}
+    for k in ABLATION_FIGURES:
+        vals = [float(v) for f in figs if (v := f[k]) is not None]
+        out[k] = {"mean": float(np.mean(vals)) if vals else None,
+                  "min": float(min(vals)) if vals else None,
+                  "max": float(max(vals)) if vals else None, "values": vals}
+    return out
+
+
+def ablation_noise(summary: dict[str, dict]) -> dict[str, float | None]:
+    """Per figure, the largest half-range over seeds of any row (the seed noise)."""
+    out: dict[str, float | None] = {}
+    for k in ABLATION_FIGURES:
+        spreads = [0.5 * (r[k]["max"] - r[k]["min"]) for r in summary.values()
+                   if len(r[k]["values"]) > 1]
+        out[k] = float(max(spreads)) if spreads else None
+    return out
 
 
 def training_finished(run: Path, epochs: int, weights, res: int) -> bool:
@@ -454,9 +506,13 @@ def run_ablation(data: str | Path, out: str | Path, epochs: int = 3, res: int = 
                  batch: int = 8, lr: float = 1e-3, seed: int = 0, threads: int | None = 1,
                  max_steps: int | None = None, split: str = "test",
                  types: Sequence[str] | None = None, limit: int | None = None,
-                 progress: bool = True, log: Callable[[str], None] | None = None) -> dict:
-    """Train the four loss settings briefly into `out/<row>` (skipping finished ones, and
-    resuming interrupted ones) and evaluate each; returns {"rows": {label: report}, ...}."""
+                 progress: bool = True, log: Callable[[str], None] | None = None,
+                 weights: LossWeights | None = None, seeds: Sequence[int] | None = None
+                 ) -> dict:
+    """Train the four loss settings briefly (once per training seed in `seeds`, default
+    [seed]) into `out/<row>` (`ablation_run_dir`; finished runs are skipped, interrupted
+    ones resume) and evaluate each with evaluation seed `seed`; returns {"rows": {label:
+    report of the first seed}, "summary": {label: figures over seeds}, "noise", ...}."""
     from .data import GarmentDataset
     from .model import train as train_mod
     from .pipeline import GarmentModel
@@ -464,51 +520,78 @@ def run_ablation(data: str | Path, out: str | Path, epochs: int = 3, res: int = 
     log = log or logger.info
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    seeds = list(seeds) if seeds else [seed]
     dataset = GarmentDataset(data)
-    reports, trained = {}, {}
-    for folder, label, weights in ablation_rows():
-        run = out / folder
-        if training_finished(run, epochs, weights, res):
-            log(f"{label}: {run} already trained for {epochs} epochs; evaluating it")
-            trained[label] = False
-        else:
-            log(f"{label}: training {epochs} epoch(s) into {run}")
-            train_mod.train(train_mod.TrainConfig(
-                data=str(data), out=str(run), res=res, epochs=epochs, batch=batch, lr=lr,
-                seed=seed, threads=threads, weights=weights, max_steps=max_steps),
-                progress=progress, log=log)
-            trained[label] = True
-        model = GarmentModel.from_run(run, threads=threads)
-        rep = evaluate(model, dataset, split, types, limit, progress=progress, seed=seed)
-        rep["run"] = str(run)
-        rep["weights"] = weights.to_dict()
-        reports[label] = rep
+    reports, trained, summary = {}, {}, {}
+    for folder, label, w in ablation_rows(weights):
+        by_seed = {}
+        for s in seeds:
+            run = ablation_run_dir(out, folder, s, seeds)
+            key = label if len(seeds) == 1 else f"{label} (seed {s})"
+            if training_finished(run, epochs, w, res):
+                log(f"{key}: {run} already trained for {epochs} epochs; evaluating it")
+                trained[key] = False
+            else:
+                log(f"{key}: training {epochs} epoch(s) into {run}")
+                train_mod.train(train_mod.TrainConfig(
+                    data=str(data), out=str(run), res=res, epochs=epochs, batch=batch, lr=lr,
+                    seed=s, threads=threads, weights=w, max_steps=max_steps),
+                    progress=progress, log=log)
+                trained[key] = True
+            model = GarmentModel.from_run(run, threads=threads)
+            rep = evaluate(model, dataset, split, types, limit, progress=progress, seed=seed)
+            rep["run"] = str(run)
+            rep["weights"] = w.to_dict()
+            rep["train_seed"] = s
+            by_seed[s] = rep
+        reports[label] = by_seed[seeds[0]]
+        summary[label] = ablation_summary(by_seed)
     return {"epochs": epochs, "res": res, "max_steps": max_steps, "out": str(out),
-            "trained_now": trained, "rows": reports}
+            "seeds": seeds, "trained_now": trained, "rows": reports, "summary": summary,
+            "noise": ablation_noise(summary),
+            "weights": (weights.to_dict() if weights is not None else None)}
 
 
 def format_ablation(ab: dict) -> str:
-    """Table 4 as text: per loss setting, All-row Chamfer/P2S/MGLE and seam closure, cm."""
+    """Table 4 as text: per loss setting, All-row Chamfer/P2S/MGLE, normal error and the
+    raw seam gap (mean over training seeds), and the seed noise under them."""
     steps = f", at most {ab['max_steps']} steps per epoch" if ab.get("max_steps") else ""
-    lines = [(f"Table 4 (loss ablation): each model trained only {ab['epochs']} epoch(s) at "
-              f"{ab['res']}²{steps} — a short schedule, not the paper's; compare rows, not "
-              f"absolute values with the paper"),
-             (f"{'losses':<16} | {'Chamfer':>7} {'P2S':>7} {'MGLE':>7} | {'raw seam':>8} "
-              f"{'p95':>6} | {'unseen Ch.':>10}")]
+    seeds = ab.get("seeds") or [0]
+    lines = [(f"Table 4 (loss ablation): each model trained {ab['epochs']} epoch(s) at "
+              f"{ab['res']}²{steps}, training seed(s) {', '.join(map(str, seeds))} — not the "
+              f"paper's schedule; compare rows, not absolute values with the paper")]
+    if ab.get("weights"):
+        lines.append("term weights once on: " + ", ".join(f"{k} {v:g}"
+                                                        for k, v in ab["weights"].items()))
+    lines.append(f"{'losses':<16} | {'Chamfer':>7} {'P2S':>7} {'MGLE':>7} {'normal°':>7} | "
+                 f"{'raw seam':>8} {'p95':>6} | {'edge×':>6} | {'unseen Ch.':>10}")
     lines.append("-" * len(lines[-1]))
+
+    def row(label: str, fig: dict) -> str:
+        return (f"{label:<16} | {_f(fig['chamfer'])} {_f(fig['p2s'])} {_f(fig['mgle'])} "
+                f"{_f(fig['normal_deg'], 7, 2)} | {_f(fig['seam_raw_median'], 8)} "
+                f"{_f(fig['seam_raw_p95'], 6)} | {_f(fig['max_edge_ratio'], 6, 2)} | "
+                f"{_f(fig['unseen_chamfer'], 10)}")
+
     for label, rep in ab["rows"].items():
-        a = rep["rows"][ALL_ROW]["pattern"]
-        u = rep["rows"][UNSEEN_ROW]["pattern"]
-        lines.append(f"{label:<16} | {_f(a['chamfer'])} {_f(a['p2s'])} {_f(a['mgle'])} | "
-                     f"{_f(a.get('seam_raw_median'), 8)} {_f(a.get('seam_raw_p95'), 6)} | "
-                     f"{_f(u['chamfer'], 10)}")
-    lines.append("All row (base types), pattern masks, test split; distances in cm; raw seam: "
-                 "stitched-pair gap median before the readout closes seams (after: 0)")
+        summ = ab.get("summary", {}).get(label)
+        fig = ({k: v["mean"] for k, v in summ.items()} if summ
+               else _ablation_figures(rep))
+        lines.append(row(label, fig))
+    noise = ab.get("noise") or {}
+    if any(v is not None for v in noise.values()):
+        lines.append(row("± seed noise", noise))
+    lines.append("All row (base types), pattern masks, test split; distances in cm, normal "
+                 "error in degrees; raw seam: stitched-pair gap median before the readout "
+                 "closes seams (after: 0); edge×: mean welded max edge ÷ median edge; rows "
+                 "are means over the training seeds, the noise is the largest half-range "
+                 "over seeds of any row")
     return "\n".join(lines)
 
 
 __all__ = ["CATEGORIES", "ALL_ROW", "UNSEEN_ROW", "MASK_SOURCES", "category_of",
            "category_types", "row_types", "seam_gaps", "raw_seam_gaps", "uv_present", "score_mesh",
            "score_readout", "GarmentScore", "evaluate_garment", "aggregate", "build_report",
-           "select_records", "evaluate", "format_table", "ablation_rows", "training_finished",
-           "run_ablation", "format_ablation"]
+           "select_records", "evaluate", "format_table", "ablation_rows", "ablation_run_dir",
+           "ablation_summary", "ablation_noise", "training_finished", "run_ablation",
+           "format_ablation", "SHAPE_EXTRAS", "ABLATION_FIGURES"]

@@ -5,6 +5,7 @@ self-crossing edges).
 MGLE (the NSM paper's mean geodesic length error): K corresponding points on the two
 garments (same panel, same 2D pattern position), heat-method geodesic distances between
 every pair on each mesh (Crane et al. 2017, via potpourri3d), mean absolute difference.
+The normal error compares the two surfaces' vertex normals at corresponding points.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from scipy.spatial import cKDTree
 
 N_SAMPLES = 20000
 MGLE_POINTS = 20
+NORMAL_POINTS = 2000
 
 
 def sample_surface(mesh: trimesh.Trimesh, n: int = N_SAMPLES, seed: int = 0) -> np.ndarray:
@@ -104,10 +106,26 @@ def corresponding_vertices(pred_panel: np.ndarray, pred_uv: np.ndarray, gt_panel
         raise ValueError("the two garments share no panel")
     pick = rng.choice(cand, size=min(k, len(cand)), replace=False)
     gt_idx = np.empty(len(pick), dtype=np.int64)
-    for j, i in enumerate(pick):
-        on = np.nonzero(gt_panel == pred_panel[i])[0]
-        gt_idx[j] = on[np.argmin(np.linalg.norm(gt_uv[on] - pred_uv[i], axis=1))]
+    for p in np.unique(pred_panel[pick]):
+        mine = pred_panel[pick] == p
+        on = np.nonzero(gt_panel == p)[0]
+        gt_idx[mine] = on[cKDTree(gt_uv[on]).query(pred_uv[pick[mine]])[1]]
     return pick, gt_idx
+
+
+
+def normal_error(pred: trimesh.Trimesh, pred_panel: np.ndarray, pred_uv: np.ndarray,
+                 gt: trimesh.Trimesh, gt_panel: np.ndarray, gt_uv: np.ndarray,
+                 k: int = NORMAL_POINTS, seed: int = 0) -> float:
+    """Mean angle, degrees, between the vertex normals of K corresponding points (same
+    panel, nearest pattern point): how well the surface's orientation (folds, creases) is
+    predicted, which the distances above barely see (0 = same, 90 = perpendicular)."""
+    ip, ig = corresponding_vertices(pred_panel, pred_uv, gt_panel, gt_uv, k, seed)
+    a = np.asarray(pred.vertex_normals)[ip]
+    b = np.asarray(gt.vertex_normals)[ig]
+    cos = np.einsum("ij,ij->i", a, b) / np.maximum(
+        np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-12)
+    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))).mean())
 
 
 def mgle(pred: trimesh.Trimesh, pred_panel: np.ndarray, pred_uv: np.ndarray,

@@ -53,6 +53,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--ablation-lr", type=float, default=1e-3)
     a.add_argument("--ablation-max-steps", type=int, default=None,
                    help="cap steps per epoch (smoke runs)")
+    for term, paper in (("inn", "1e-3"), ("int", "1e-4"), ("nor", "1e-2")):
+        a.add_argument(f"--ablation-w-{term}", type=float, default=None, metavar="W",
+                       help=f"weight of L_{term} once its row turns it on (default: the "
+                            f"paper's {paper}; `nsm train --w-{term}`)")
+    a.add_argument("--ablation-seeds", type=int, nargs="+", default=None, metavar="S",
+                   help="train every row once per seed and report the spread (the seed "
+                        "noise); runs of further seeds go to DIR/<row>_seed<S> "
+                        "(default: --seed only)")
     p.set_defaults(func=cmd_eval)
 
 
@@ -79,10 +87,12 @@ def cmd_eval(args: argparse.Namespace) -> int:
             if not args.ablation_out:
                 print("nsm eval: --ablation needs --ablation-out DIR", file=sys.stderr)
                 return 2
+            weights = ablation_weights(args)
             out = ev.run_ablation(data, args.ablation_out, args.ablation_epochs,
                                   args.ablation_res, args.ablation_batch, args.ablation_lr,
                                   args.seed, args.threads, args.ablation_max_steps,
-                                  args.split, args.types, args.limit, progress, log)
+                                  args.split, args.types, args.limit, progress, log,
+                                  weights=weights, seeds=args.ablation_seeds)
             out["data"] = data
             if args.json:
                 print(json.dumps(ev._clean(out), allow_nan=False))
@@ -122,6 +132,21 @@ def cmd_eval(args: argparse.Namespace) -> int:
                  + (f" ({report['res']}²)" if report["res"] else ""))
         print(ev.format_table(report, title))
     return 0
+
+
+def ablation_weights(args: argparse.Namespace):
+    """LossWeights of the --ablation-w-* options over the paper's defaults (None: none given)."""
+    from .losses import LossWeights
+
+    given = {"inn": args.ablation_w_inn, "int": args.ablation_w_int, "nor": args.ablation_w_nor}
+    if all(v is None for v in given.values()):
+        return None
+    for term, w in given.items():
+        if w is not None and w < 0:
+            raise ValueError(f"--ablation-w-{term} must be ≥ 0")
+    values = LossWeights().to_dict()
+    values.update({k: float(w) for k, w in given.items() if w is not None})
+    return LossWeights(**values)
 
 
 def _folders(data: str | None, space: str | None) -> list[str]:

@@ -57,6 +57,7 @@ def test_metrics_of_identical_meshes_are_zero():
     m = box.to_trimesh()
     s = ev.score_mesh(m, box.panel_id, box.uv, m, box.panel_id, box.uv, n=1000)
     assert s["chamfer"] < 1e-6 and s["p2s"] < 1e-6 and s["mgle"] < 1e-6
+    assert s["normal_deg"] < 1e-3
     # The point-cloud Chamfer only has its sampling floor (why it is not the headline).
     assert 0.0 < s["chamfer_points"] < 1.0
 
@@ -68,6 +69,25 @@ def test_metrics_see_a_shift():
     s = ev.score_mesh(moved, box.panel_id, box.uv, m, box.panel_id, box.uv, n=1000)
     assert 0.2 < s["p2s"] <= 2.0 + 1e-6 and 0.2 < s["chamfer"] <= 2.0 + 1e-6
     assert s["mgle"] < 1e-6  # a rigid motion keeps every geodesic length
+    assert s["normal_deg"] < 1e-3  # and a translation every normal
+
+
+def test_normal_error_sees_orientation_not_position():
+    """Rotating a garment 30° about the vertical turns every normal by 30° (where it is not
+    vertical itself); flipping the faces points every normal the other way."""
+    from nsm_core.metrics import normal_error
+
+    box = build_box_mesh(templates.default_pattern("skirt_2_panels"))
+    m = box.to_trimesh()
+    rot = trimesh.transformations.rotation_matrix(np.radians(30.0), [0.0, 1.0, 0.0])
+    turned = m.copy()
+    turned.apply_transform(rot)
+    n = np.asarray(m.vertex_normals)
+    horizontal = np.linalg.norm(n[:, [0, 2]], axis=1)  # the share of a normal the turn moves
+    err = normal_error(turned, box.panel_id, box.uv, m, box.panel_id, box.uv, k=len(n))
+    assert 0.5 * 30.0 < err <= 30.0 + 1e-3 and horizontal.mean() > 0.8
+    flipped = trimesh.Trimesh(m.vertices, np.asarray(m.faces)[:, ::-1], process=False)
+    assert normal_error(flipped, box.panel_id, box.uv, m, box.panel_id, box.uv) > 179.0
 
 
 def test_mgle_survives_faces_the_weld_collapses():
@@ -133,11 +153,12 @@ def _check_table(report: dict, sources: list[str]):
         assert set(row) >= {"n", "types", "mask_iou", *sources}
         for src in sources:
             a = row[src]
-            assert set(a) >= {"n", "chamfer", "p2s", "mgle", "chamfer_points", "seam_median",
-                              "seam_p95", "nan_vertices", "uv_present"}
+            assert set(a) >= {"n", "chamfer", "p2s", "mgle", "chamfer_points", "normal_deg",
+                              "seam_median", "seam_p95", "nan_vertices", "uv_present"}
             if a["n"]:
                 assert all(np.isfinite(a[k]) and a[k] >= 0 for k in ("chamfer", "p2s", "mgle",
                                                                       "seam_median"))
+                assert 0.0 <= a["normal_deg"] <= 180.0
                 assert a["nan_vertices"] == 0 and a["uv_present"] is True
             else:
                 assert a["chamfer"] is None
@@ -196,10 +217,8 @@ def test_cli_reports_a_missing_model(tmp_path, capsys):
     assert rc == 1 and "error" in capsys.readouterr().err
 
 
-def test_ablation_trains_four_settings_and_skips_finished_ones(tmp_path, monkeypatch):
-    from nsm_core.model import train as train_mod
-
-    calls = []
+def _fake_train(calls: list):
+    """A stand-in for train.train: records its config and writes a finished run."""
 
     def fake_train(cfg, progress=True, log=print):
         calls.append(cfg)
@@ -208,6 +227,15 @@ def test_ablation_trains_four_settings_and_skips_finished_ones(tmp_path, monkeyp
         (out / "model.pt").write_bytes(b"")
         (out / "train_config.json").write_text(json.dumps(cfg.to_dict()))
         return {"epochs": cfg.epochs, "history": [], "run": str(out)}
+
+    return fake_train
+
+
+def test_ablation_trains_four_settings_and_skips_finished_ones(tmp_path, monkeypatch):
+    from nsm_core.model import train as train_mod
+
+    calls: list = []
+    fake_train = _fake_train(calls)
 
     monkeypatch.setattr(train_mod, "train", fake_train)
     monkeypatch.setattr(GarmentModel, "from_run", classmethod(lambda cls, run, threads=None: run))
@@ -233,6 +261,50 @@ def test_ablation_trains_four_settings_and_skips_finished_ones(tmp_path, monkeyp
     assert len(calls) == 4  # more epochs asked: each run continues
     text = ev.format_ablation(ab)
     assert "2 epoch(s)" in text and "L_rec" in text and "+ L_nor" in text
+    assert "seed noise" not in text  # one seed: no spread to show
+
+
+def test_ablation_seeds_give_the_noise_and_weights_reach_training(tmp_path, monkeypatch):
+    """Each row trains once per seed (further seeds beside the first's folder); the table
+    shows the mean over seeds and the half-range as noise; the term weights given are the
+    ones each row trains with once it turns the term on."""
+    from nsm_core.cli import build_parser
+    from nsm_core.model import train as train_mod
+    from nsm_core.model.eval_cli import ablation_weights
+    from nsm_core.model.losses import LossWeights
+
+    calls: list = []
+    fake_train = _fake_train(calls)
+
+    def fake_report(model, *a, **k):  # Chamfer 1.0 for seed 0's runs, 1.2 for seed 5's
+        c = 1.2 if str(model).endswith("_seed5") else 1.0
+        a = {"n": 1, "chamfer": c, "p2s": c, "mgle": 2 * c, "normal_deg": 10 * c,
+             "seam_raw_median": 0.5, "seam_raw_p95": 1.0, "max_edge_ratio": 2.5}
+        return {"rows": {r: {"pattern": dict(a)} for r in ROWS}}
+
+    monkeypatch.setattr(train_mod, "train", fake_train)
+    monkeypatch.setattr(GarmentModel, "from_run", classmethod(lambda cls, run, threads=None: run))
+    monkeypatch.setattr(ev, "evaluate", fake_report)
+    monkeypatch.setattr("nsm_core.data.GarmentDataset", lambda root: None)
+    w = LossWeights(1.0, 0.3, 0.3, 0.5)
+    ab = ev.run_ablation(tmp_path / "data", tmp_path / "ab", epochs=1, progress=False,
+                         log=lambda m: None, weights=w, seeds=[0, 5])
+    assert [Path(c.out).name for c in calls] == [
+        "rec", "rec_seed5", "rec_inn", "rec_inn_seed5", "rec_inn_int", "rec_inn_int_seed5",
+        "full", "full_seed5"]
+    assert [c.seed for c in calls] == [0, 5] * 4
+    assert calls[-1].weights == w and calls[2].weights == LossWeights(1.0, 0.3, 0.0, 0.0)
+    s = ab["summary"]["L_rec"]["chamfer"]
+    assert s["values"] == [1.0, 1.2] and s["mean"] == pytest.approx(1.1)
+    assert ab["noise"]["chamfer"] == pytest.approx(0.1)
+    assert ab["noise"]["normal_deg"] == pytest.approx(1.0)
+    text = ev.format_ablation(ab)
+    assert "± seed noise" in text and "1.100" in text and "seed(s) 0, 5" in text
+    assert "int 0.3" in text and "nor 0.5" in text
+    args = build_parser().parse_args(["eval", "--ablation-w-int", "0.3", "--ablation-w-nor",
+                                      "1"])
+    assert ablation_weights(args) == LossWeights(1.0, 1e-3, 0.3, 1.0)
+    assert ablation_weights(build_parser().parse_args(["eval"])) is None
 
 
 def test_space_selects_the_design_space_and_reports_each(tiny_model, dataset_split, capsys):
