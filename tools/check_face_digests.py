@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 from nsm_core.data import GarmentDataset
+from nsm_core.data.repair import box_matches
 from nsm_core.data.shards import faces_digest
 
 REPO = Path(__file__).resolve().parents[1]
@@ -43,7 +44,7 @@ def check(root: Path, stride: int = 1) -> dict:
             checked += 1
             seams += len(box.stitch_reversed)
             forward += sum(not v for v in box.stitch_reversed)
-            if box.n_vertices != r.n_vertices or faces_digest(box.faces) != r.faces_sha1:
+            if not box_matches(box, r):
                 bad.append(f"{r.id} ({shard}): rebuilt {box.n_vertices} vertices, "
                            f"faces {faces_digest(box.faces)[:12]}; recorded {r.n_vertices}, "
                            f"{r.faces_sha1[:12]}")

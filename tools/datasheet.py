@@ -97,6 +97,7 @@ def render(root: Path) -> str:
         "vertex positions, int16 in 0.05 cm steps). The box mesh is rebuilt from the "
         "pattern and checked against the stored face digest, so a record is a pattern plus "
         "its drape."), "",
+        *_box_mesh_lines(GarmentDataset(root).all_records, root),
         "## Reproduce", "",
         "```bash",
         (f".venv/bin/nsm dataset build --out {root.relative_to(REPO)} --per-type "
@@ -115,6 +116,31 @@ def render(root: Path) -> str:
         "Two garments per type, front and side, on the body (panel colours as in the app):",
         "", "![dataset contact sheet](dataset_contact_sheet.png)", ""]
     return "\n".join(lines)
+
+
+def redraped(recs) -> tuple[int, int]:
+    """(records `nsm dataset repair` draped again, of them still accepted)."""
+    again = [r for r in recs if "redraped" in r.stats]
+    return len(again), sum(r.accepted for r in again)
+
+
+def _box_mesh_lines(recs, root: Path) -> list[str]:
+    n, kept = redraped(recs)
+    lines = ["### Box meshes across machines", "",
+             ("Edge points feed the triangulation, and one ulp can change it. Until session "
+              "10 cubic Bézier edges were evaluated with numpy's `** 3`, which numpy runs "
+              "through Intel's SVML on AVX-512 CPUs and through libm elsewhere: the box "
+              "meshes of the pants and jumpsuit records (the only types with cubic edges) "
+              "rebuilt with other vertex counts on an AVX2 machine (v1: 494 of 3,094 "
+              "records; v2: 223 of 1,577). Curves now use IEEE-exact products and scalar "
+              "libm trigonometry (`nsm_core.pattern.geometry`, tested bit for bit), so a "
+              "box mesh is the same on every CPU, and `nsm dataset repair DIR` drapes "
+              "the records whose mesh does not rebuild again with the folder's own profile "
+              "and rules (`stats.redraped` keeps what was there before).")]
+    if n:
+        lines.append(f"Here: {n} records draped again, {kept} of them accepted "
+                     f"(`nsm dataset repair {root.relative_to(REPO)}`).")
+    return lines + [""]
 
 
 RULES_V2 = [
@@ -369,7 +395,9 @@ def render_v2(root: Path) -> str:
         (f"- throughput with `--workers 2`: {rate:.0f} attempted garments per hour "
         f"({_over(hours)}; on 2 cores shared with other engineers' tests and benchmarks)"),
         (f"- drape wall time per garment: median {info['sim_seconds']['median']} s, p95 "
-        f"{info['sim_seconds']['p95']} s"), "",
+        f"{info['sim_seconds']['p95']} s"),
+        ("- draped again by `nsm dataset repair` (\"Box meshes across machines\" above): "
+         "{} records, {} of them accepted".format(*redraped(recs))), "",
         "## Design spaces", "",
         "- `own`: our 19 parametric families, ranges widened (table below), uniform.",
         ("- `edits`: an `own` design plus 1–4 editor moves (`nsm_core.pattern.edit`): a vertex "

@@ -130,10 +130,7 @@ def simulate_garment(garment_type: str, index: int, seed: int, edge_length: floa
                      ) -> tuple[GarmentRecord, str | None, np.ndarray | None]:
     """Sample, check and drape one garment; never raises (a failure is a rejected record)."""
     from .. import templates
-    from ..drape import drape_pattern
-    from ..drape.profiles import drape_settings
     from ..errors import UnsupportedPanelError
-    from ..panels import slots_of
     from ..pattern.io import pattern_to_dict
 
     rseed = garment_seed(seed, garment_type, index, space)
@@ -151,39 +148,52 @@ def simulate_garment(garment_type: str, index: int, seed: int, edge_length: floa
             pattern, rec.source = design.pattern, design.source
         pattern.name = rec.id
         pattern_json = json.dumps(pattern_to_dict(pattern))
-        slots_of(pattern)
-        st = _worker_state()
-        rec.body = st.get("body_id", rec.body)
-        cfg, thresholds = drape_settings(profile, sim_seconds)
-        t0 = time.perf_counter()
-        res = drape_pattern(pattern, body=st["body"], config=cfg, edge_length=edge_length,
-                            signed_distance=st["sdf"], thresholds=thresholds)
-        q = res.quality
-        rec.n_vertices = res.box.n_vertices
-        rec.faces_sha1 = faces_digest(res.box.faces)
-        rec.stats = {"wall_s": round(time.perf_counter() - t0, 3),
-                     "sim_wall_s": round(res.wall_seconds, 3),
-                     "sim_seconds": round(res.sim_seconds, 3), "frames": res.frames,
-                     "settled": bool(res.settled), "exploded": bool(res.exploded),
-                     "moving_share": round(float(res.moving_share), 4),
-                     "self_contact": bool(cfg.self_collision)}
-        if q is not None:
-            rec.stats.update({k: (round(float(v), 4) if isinstance(v, (float, np.floating))
-                                  else v) for k, v in q.figures.items()})
-        if res.exploded:
-            rec.reason = "exploded: non-finite positions"
-        elif q is not None and not q.accepted:
-            rec.reason = q.reason
-        else:
-            rec.accepted = True
-            rec.reason = "ok"
-        return rec, pattern_json, res.positions if rec.accepted else None
+        return rec, pattern_json, drape_record(rec, pattern, sim_seconds, profile)
     except UnsupportedPanelError as exc:
         rec.reason = f"unsupported: {exc}"
     except Exception as exc:  # noqa: BLE001 - one bad garment must not stop the run
         rec.reason = f"error: {type(exc).__name__}: {exc}"
         rec.stats["traceback"] = traceback.format_exc(limit=3)[-800:]
     return rec, pattern_json, None
+
+
+def drape_record(rec: GarmentRecord, pattern, sim_seconds: float | None, profile: str
+                 ) -> np.ndarray | None:
+    """Drape `pattern` at `rec.edge_length` with a profile's settings and fill `rec`'s
+    verdict, mesh digest, body and stats; the positions (N, 3) cm when accepted. Raises
+    what the slot check or the drape raise (the caller records it)."""
+    from ..drape import drape_pattern
+    from ..drape.profiles import drape_settings
+    from ..panels import slots_of
+
+    slots_of(pattern)
+    st = _worker_state()
+    rec.body = st.get("body_id", rec.body)
+    cfg, thresholds = drape_settings(profile, sim_seconds)
+    t0 = time.perf_counter()
+    res = drape_pattern(pattern, body=st["body"], config=cfg, edge_length=rec.edge_length,
+                        signed_distance=st["sdf"], thresholds=thresholds)
+    q = res.quality
+    rec.n_vertices = res.box.n_vertices
+    rec.faces_sha1 = faces_digest(res.box.faces)
+    rec.stats = {"wall_s": round(time.perf_counter() - t0, 3),
+                 "sim_wall_s": round(res.wall_seconds, 3),
+                 "sim_seconds": round(res.sim_seconds, 3), "frames": res.frames,
+                 "settled": bool(res.settled), "exploded": bool(res.exploded),
+                 "moving_share": round(float(res.moving_share), 4),
+                 "self_contact": bool(cfg.self_collision)}
+    if q is not None:
+        rec.stats.update({k: (round(float(v), 4) if isinstance(v, (float, np.floating))
+                              else v) for k, v in q.figures.items()})
+    rec.accepted = False
+    if res.exploded:
+        rec.reason = "exploded: non-finite positions"
+    elif q is not None and not q.accepted:
+        rec.reason = q.reason
+    else:
+        rec.accepted = True
+        rec.reason = "ok"
+    return res.positions if rec.accepted else None
 
 
 def build_shard(out: str, garment_type: str, k: int, seed: int, edge_length: float,

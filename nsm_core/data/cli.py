@@ -1,4 +1,4 @@
-"""`nsm dataset build | info`."""
+"""`nsm dataset build | info | repair`."""
 
 from __future__ import annotations
 
@@ -47,6 +47,16 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     i.add_argument("dir")
     i.add_argument("--json", action="store_true")
     i.set_defaults(func=cmd_info)
+    r = ds.add_parser("repair", help="drape again the garments whose box mesh no longer "
+                                     "rebuilds (resumable; a STOP file ends it)",
+                      epilog="Each accepted garment's box mesh is rebuilt from its pattern and "
+                             "compared with the one it was draped on; those that differ are "
+                             "draped again with the folder's own profile (build.json) and "
+                             "acceptance rules, and their shard is rewritten in place.")
+    r.add_argument("dir")
+    r.add_argument("--workers", type=int, default=2)
+    r.add_argument("--json", action="store_true", help="print the totals as one JSON object")
+    r.set_defaults(func=cmd_repair)
 
 
 def cmd_build(args: argparse.Namespace) -> int:
@@ -95,6 +105,44 @@ def cmd_build(args: argparse.Namespace) -> int:
               "the same command goes on from here", file=sys.stderr)
     print(json.dumps(result))
     return 0
+
+
+def cmd_repair(args: argparse.Namespace) -> int:
+    """Re-drape the garments whose box mesh does not rebuild, with a tqdm bar per shard."""
+    from tqdm import tqdm
+
+    from .repair import repair_dataset
+    from .shards import DatasetError
+
+    bar = tqdm(desc="repair", unit="shard")
+
+    def progress(done: int, total: int, totals: dict) -> None:
+        bar.total = total
+        bar.n = done
+        bar.set_postfix_str(f"re-draped {totals['redraped']} of {totals['checked']} "
+                            f"checked, {totals['still_accepted']} accepted")
+        bar.refresh()
+
+    try:
+        totals = repair_dataset(args.dir, args.workers, progress)
+    except DatasetError as exc:
+        bar.close()
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    bar.close()
+    for e in totals["errors"]:
+        print(f"warning: {e}", file=sys.stderr)
+    if totals["stopped"]:
+        print(f"stopped on request (STOP in {args.dir}); the same command goes on from here",
+              file=sys.stderr)
+    if args.json:
+        print(json.dumps(totals))
+    else:
+        lost = totals["redraped"] - totals["still_accepted"]
+        print(f"{args.dir}: {totals['checked']} accepted garments checked, "
+              f"{totals['redraped']} draped again ({totals['still_accepted']} accepted, "
+              f"{lost} now rejected), {len(totals['rewritten'])} shard(s) rewritten")
+    return 1 if totals["errors"] else 0
 
 
 def cmd_info(args: argparse.Namespace) -> int:

@@ -14,7 +14,7 @@ import numpy as np
 from ..fileio import atomic_write_text
 from ..pattern.io import pattern_from_dict
 from ..pattern.model import SewingPattern
-from .shards import SHARD_GLOB, DatasetError, GarmentRecord, faces_digest, read_arrays, read_meta
+from .shards import SHARD_GLOB, DatasetError, GarmentRecord, read_arrays, read_meta
 
 TRAIN_SHARE = 0.9
 
@@ -158,11 +158,14 @@ class GarmentDataset:
         box = None
         if with_box:
             from ..drape import build_box_mesh
+            from .repair import box_matches
 
             box = build_box_mesh(pattern, edge_length=record.edge_length)
-            if box.n_vertices != record.n_vertices or faces_digest(box.faces) != record.faces_sha1:
+            if not box_matches(box, record):
                 raise DatasetError(f"{record.id}: the rebuilt box mesh differs from the one "
-                                   f"that was draped (code changed since the build?)")
+                                   f"that was draped (code changed since the build?); "
+                                   f"`nsm dataset repair {self.root}` drapes such garments "
+                                   f"again")
         return Garment(record, pattern, pos, box)
 
     def info(self) -> dict:

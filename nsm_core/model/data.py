@@ -5,8 +5,9 @@ slot its mask (R, R) bool, UV-position map (R, R, 3) float32 cm and normal map
 (R, R, 3) float32; per stitch the two slots and k paired sample points of the stitched
 edges in grid_sample coordinates; each slot's texel size (cm, its frame's: with panel
 frames it differs per garment); and the pattern JSON (γ is computed from it with the
-run's encoder). A cache file records the frames it was baked in: a file baked in other
-frames, or an unreadable one, is baked again.
+run's encoder). A cache file records the frames it was baked in and the face digest of
+the record's drape: a file baked in other frames, from a drape since replaced (`nsm
+dataset repair`), or an unreadable one, is baked again.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from ..pattern.stitching import stitch_reversed
 from ..uv.frames import PanelFrames, SlotFrame, fit_frames, panel_points_in_frame
 from ..uv.garment import pattern_frames
 
-CACHE_VERSION = 2  # 2: texel sizes stored (panel frames differ per garment)
+CACHE_VERSION = 3  # 2: texel sizes stored (panel frames differ per garment); 3: drape digest
 STITCH_SAMPLES = 16  # paired points per stitched edge for L_int
 
 
@@ -118,6 +119,7 @@ def bake_item(garment, res: int, frames: dict[str, SlotFrame], k: int = STITCH_S
     return {
         "version": np.array(CACHE_VERSION),
         "frames": np.frombuffer(frames_digest(frames).encode(), np.uint8),
+        "drape": np.frombuffer(garment.record.faces_sha1.encode(), np.uint8),
         "texel_cm": np.array([own[s].cm_per_texel(res) for s in slots], dtype=np.float32),
         "pattern": np.frombuffer(json.dumps(pattern_to_dict(garment.pattern)).encode(),
                                  np.uint8),
@@ -130,12 +132,14 @@ def bake_item(garment, res: int, frames: dict[str, SlotFrame], k: int = STITCH_S
     }
 
 
-def _read_cache(path: Path, digest: str) -> dict[str, np.ndarray] | None:
-    """The arrays of a cache file, or None when missing, unreadable or baked otherwise."""
+def _read_cache(path: Path, digest: str, drape: str) -> dict[str, np.ndarray] | None:
+    """The arrays of a cache file, or None when missing, unreadable or baked otherwise
+    (other frames `digest`, or another drape: the record's face digest `drape`)."""
     try:
         with open_npz(path) as z:
             d = {k: z[k] for k in z.files}
-        if int(d["version"]) != CACHE_VERSION or d["frames"].tobytes().decode() != digest:
+        if (int(d["version"]) != CACHE_VERSION or d["frames"].tobytes().decode() != digest
+                or d["drape"].tobytes().decode() != drape):
             return None
         return d
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
@@ -169,7 +173,7 @@ class MapDataset(Dataset):
         return self.dir / f"{self.records[i].id}.npz"
 
     def _arrays(self, i: int) -> dict[str, np.ndarray]:
-        d = _read_cache(self.path(i), self.digest)
+        d = _read_cache(self.path(i), self.digest, self.records[i].faces_sha1)
         if d is None:
             self.dir.mkdir(parents=True, exist_ok=True)
             d = bake_item(self.dataset.load(self.records[i]), self.res, self.frames, self.k,
@@ -186,7 +190,7 @@ class MapDataset(Dataset):
         todo = list(range(len(self)) if items is None else items)
         for i in tqdm(todo, desc=f"bake {self.res}²", unit="garment",
                       disable=not progress, leave=False):
-            if _read_cache(self.path(i), self.digest) is None:
+            if _read_cache(self.path(i), self.digest, self.records[i].faces_sha1) is None:
                 self._arrays(i)
                 baked += 1
         return baked
@@ -197,7 +201,8 @@ class MapDataset(Dataset):
         try:
             with open_npz(self.path(i)) as z:
                 if (int(z["version"]) == CACHE_VERSION
-                        and z["frames"].tobytes().decode() == self.digest):
+                        and z["frames"].tobytes().decode() == self.digest
+                        and z["drape"].tobytes().decode() == self.records[i].faces_sha1):
                     text = z["pattern"].tobytes().decode()
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
             pass

@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .model import Edge, Panel
 
 _DENSE = 512  # evaluation points per curved edge before arc-length resampling
+# Edge points feed the box mesh's triangulation, and a dataset record is checked against
+# its rebuilt mesh face for face: one ulp moved can change the mesh. So curves use only
+# IEEE-exact arithmetic (products, not `** 3`) and scalar libm trigonometry: numpy's
+# power and trigonometric loops are SIMD-dispatched (SVML on AVX-512 CPUs), and gave
+# other points — other meshes — on another CPU (docs/dataset.md, "Box meshes").
 
 
 def rel_to_abs(p0: np.ndarray, p1: np.ndarray, rel: tuple[float, float]) -> np.ndarray:
@@ -57,10 +64,10 @@ def arc_geometry(p0: np.ndarray, p1: np.ndarray, radius: float, large_arc: bool,
     right_normal = np.array([chord[1], -chord[0]]) / d if d > 0 else np.zeros(2)
     centre_on_right = right == large_arc
     c = (p0 + p1) / 2 + (h if centre_on_right else -h) * right_normal
-    a0 = np.arctan2(*(p0 - c)[::-1])
-    a1 = np.arctan2(*(p1 - c)[::-1])
-    sweep = (a1 - a0) % (2 * np.pi) if right else -((a0 - a1) % (2 * np.pi))
-    return c, r, float(a0), float(sweep)
+    a0 = math.atan2(float(p0[1] - c[1]), float(p0[0] - c[0]))
+    a1 = math.atan2(float(p1[1] - c[1]), float(p1[0] - c[0]))
+    sweep = (a1 - a0) % (2 * math.pi) if right else -((a0 - a1) % (2 * math.pi))
+    return c, r, a0, float(sweep)
 
 
 def evaluate_edge(panel: Panel, edge: Edge, t: np.ndarray) -> np.ndarray:
@@ -72,12 +79,14 @@ def evaluate_edge(panel: Panel, edge: Edge, t: np.ndarray) -> np.ndarray:
         return (1 - t) ** 2 * p0 + 2 * t * (1 - t) * c + t**2 * p1
     if edge.kind == "cubic":
         c1, c2 = control_points(panel, edge)
-        return ((1 - t) ** 3 * p0 + 3 * t * (1 - t) ** 2 * c1
-                + 3 * t**2 * (1 - t) * c2 + t**3 * p1)
+        u = 1 - t
+        return (u * u * u * p0 + 3 * t * u**2 * c1
+                + 3 * t**2 * u * c2 + t * t * t * p1)  # `**2` is numpy's exact square
     if edge.kind == "circle":
         c, r, a0, sweep = arc_geometry(p0, p1, *edge.control)
         a = a0 + sweep * t[:, 0]
-        pts = c + r * np.stack([np.cos(a), np.sin(a)], axis=1)
+        cs = np.array([[math.cos(x), math.sin(x)] for x in a.tolist()]).reshape(-1, 2)
+        pts = c + r * cs
         pts[0], pts[-1] = (p0, p1) if len(pts) > 1 else (pts[0], pts[-1])
         return pts
     return (1 - t) * p0 + t * p1

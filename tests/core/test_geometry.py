@@ -109,3 +109,33 @@ def test_place_points_applies_rotation_then_translation():
     p.translation = np.array([1.0, 2.0, 3.0])
     out = place_points(p, np.array([[1.0, 1.0]]))
     np.testing.assert_allclose(out, [[0.0, 3.0, 3.0]], atol=1e-12)
+
+
+def test_curve_points_are_the_same_on_every_cpu():
+    """Box meshes are rebuilt face for face from edge points (dataset records check it), so
+    curves use IEEE-exact products and scalar libm trigonometry, never numpy's SIMD
+    power/trigonometric loops (SVML on AVX-512 gave other points: 494 v1 pants rebuilt as
+    other meshes on an AVX2 machine). Pure-Python floats here are the CPU-independent
+    reference; the points must equal them bit for bit."""
+    import math
+
+    p = curvy_panel()
+    t = np.linspace(0.0, 1.0, 257)
+    cubic = p.edges[1]
+    p0, p1 = (p.vertices[i] for i in (cubic.start, cubic.end))
+    c1, c2 = (rel_to_abs(p0, p1, c) for c in cubic.control)
+    got = evaluate_edge(p, cubic, t)
+    for k, tk in enumerate(t.tolist()):
+        u = 1.0 - tk
+        for d in range(2):
+            want = (u * u * u * p0[d] + 3 * tk * (u * u) * c1[d]
+                    + 3 * (tk * tk) * u * c2[d] + tk * tk * tk * p1[d])
+            assert got[k, d] == want
+    arc = p.edges[2]
+    q0, q1 = (p.vertices[i] for i in (arc.start, arc.end))
+    c, r, a0, sweep = arc_geometry(q0, q1, *arc.control)
+    assert a0 == math.atan2(q0[1] - c[1], q0[0] - c[0])
+    got = evaluate_edge(p, arc, t)
+    for k, tk in enumerate(t[1:-1].tolist(), start=1):
+        a = a0 + sweep * tk
+        assert got[k, 0] == c[0] + r * math.cos(a) and got[k, 1] == c[1] + r * math.sin(a)

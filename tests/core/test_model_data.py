@@ -105,3 +105,11 @@ def test_map_dataset_bakes_caches_and_collates(dataset_dir, monkeypatch):
     again = MapDataset(data, recs[:1], 32, other)
     again.dir = ds.dir
     assert again.build_cache() == 1
+    # A drape replaced since (`nsm dataset repair`: a new face digest) is baked again too.
+    import dataclasses
+
+    redraped = MapDataset(data, [dataclasses.replace(recs[1], faces_sha1="f" * 40)], 32, frames)
+    redraped.dir = ds.dir
+    monkeypatch.setattr(data, "load", lambda r, with_box=True: dataclasses.replace(
+        GarmentDataset.load(data, recs[1]), record=r))  # the stand-in for a new drape
+    assert redraped.build_cache() == 1 and redraped.build_cache() == 0

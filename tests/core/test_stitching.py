@@ -112,11 +112,14 @@ def test_wind_faces_orients_every_triangle():
     assert faces.tolist()[1] == [0, 3, 2]  # input untouched
 
 
-def test_committed_drapes_still_match_their_box_meshes(committed_dataset):
-    # The first garment of every shard (`python -m tools.check_face_digests` checks all
-    # 3,094: 0 mismatches after the stitch rules moved here).
+@pytest.mark.parametrize("folder", ["garments", "garments_v2"])
+def test_committed_drapes_still_match_their_box_meshes(committed_dataset, folder):
+    # The first garment of every shard (`python -m tools.check_face_digests` checks all;
+    # `nsm dataset repair` drapes again what does not match). Each shard holds one type,
+    # so every pants and jumpsuit shard puts a cubic-edged garment to the test: their
+    # meshes once came out otherwise on another CPU (docs/dataset.md, "Box meshes").
     from tools.check_face_digests import check
 
-    rep = check(committed_dataset.root, stride=1000)
+    rep = check(committed_dataset.root.parent / folder, stride=1000)
     assert rep["garments"] == rep["shards"] > 0
     assert rep["mismatches"] == []
