@@ -16,10 +16,13 @@ GAP_S = 900  # a pause this long between shard writes separates two build runs
 def throughput(root: Path) -> tuple[float, float]:
     """(attempted garments per hour, hours building) from the shard write times: runs of
     shard writes with no pause over GAP_S (a build interrupted and resumed in a later
-    session) are timed separately and summed."""
+    session) are timed separately and summed; shards rewritten by a repair are left out."""
     from nsm_core.data.shards import read_meta
 
-    shards = sorted(root.glob("shard_*.npz"), key=lambda p: p.stat().st_mtime)
+    # A shard `nsm dataset repair` rewrote was written at repair time, not build time.
+    shards = sorted((f for f in root.glob("shard_*.npz")
+                     if not any("redraped" in r.stats for r in read_meta(f))),
+                    key=lambda p: p.stat().st_mtime)
     n, seconds = 0, 0.0
     for prev, cur in itertools.pairwise(shards):
         gap = cur.stat().st_mtime - prev.stat().st_mtime

@@ -22,39 +22,13 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from pathlib import Path
 from typing import Any
 
-from ..fileio import open_npz
 from ..pattern.io import pattern_from_dict
-from .shards import (
-    SHARD_GLOB,
-    DatasetError,
-    GarmentRecord,
-    decode_positions,
-    faces_digest,
-    read_meta,
-    write_shard,
-)
+from .shards import SHARD_GLOB, DatasetError, GarmentRecord, faces_digest, read_shard, write_shard
 
 
 def box_matches(box, record: GarmentRecord) -> bool:
     """Whether a rebuilt box mesh is the one `record` was draped on (count and faces)."""
     return box.n_vertices == record.n_vertices and faces_digest(box.faces) == record.faces_sha1
-
-
-def read_shard(path: Path) -> tuple[list[GarmentRecord], dict[int, str], dict[int, Any]]:
-    """(records, pattern JSON per index, draped positions (N, 3) float32 cm per accepted
-    index) of one shard."""
-    records = read_meta(path)
-    patterns, positions = {}, {}
-    try:
-        with open_npz(path) as z:
-            for r in records:
-                if f"pattern_{r.index}" in z.files:
-                    patterns[r.index] = z[f"pattern_{r.index}"].tobytes().decode()
-                if r.accepted:
-                    positions[r.index] = decode_positions(z[f"pos_{r.index}"])
-    except (OSError, ValueError, KeyError) as exc:
-        raise DatasetError(f"{path}: unreadable shard ({exc})") from None
-    return records, patterns, positions
 
 
 def build_settings(root: Path) -> tuple[str, float | None]:
@@ -173,4 +147,4 @@ def repair_dataset(root: str | Path, workers: int = 2,
     return totals
 
 
-__all__ = ["box_matches", "build_settings", "read_shard", "repair_shard", "repair_dataset"]
+__all__ = ["box_matches", "build_settings", "repair_shard", "repair_dataset"]

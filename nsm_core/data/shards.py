@@ -124,3 +124,20 @@ def read_arrays(path: Path, index: int) -> tuple[str, np.ndarray | None]:
     except (OSError, ValueError, KeyError) as exc:
         raise DatasetError(f"{path}: garment {index} unreadable ({exc})") from None
     return text, pos
+
+
+def read_shard(path: Path) -> tuple[list[GarmentRecord], dict[int, str], dict[int, np.ndarray]]:
+    """(records, pattern JSON per index, draped positions (N, 3) float32 cm per accepted
+    index) of one shard."""
+    records = read_meta(path)
+    patterns, positions = {}, {}
+    try:
+        with open_npz(path) as z:
+            for r in records:
+                if f"pattern_{r.index}" in z.files:
+                    patterns[r.index] = z[f"pattern_{r.index}"].tobytes().decode()
+                if r.accepted:
+                    positions[r.index] = decode_positions(z[f"pos_{r.index}"])
+    except (OSError, ValueError, KeyError) as exc:
+        raise DatasetError(f"{path}: unreadable shard ({exc})") from None
+    return records, patterns, positions

@@ -10,8 +10,8 @@ import pytest
 from nsm_core.cli import main
 from nsm_core.data import GarmentDataset
 from nsm_core.data import builder as builder_mod
-from nsm_core.data.repair import read_shard, repair_dataset
-from nsm_core.data.shards import DatasetError, GarmentRecord, faces_digest, write_shard
+from nsm_core.data.repair import repair_dataset
+from nsm_core.data.shards import DatasetError, GarmentRecord, faces_digest, read_shard, write_shard
 from nsm_core.drape import build_box_mesh
 from nsm_core.pattern.io import pattern_to_dict
 
