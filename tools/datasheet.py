@@ -11,6 +11,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 GAP_S = 900  # a pause this long between shard writes separates two build runs
+CHECKOUT_S = 1.0  # shards written closer than this came from a checkout (a drape takes minutes)
 
 
 def throughput(root: Path) -> tuple[float, float]:
@@ -26,7 +27,7 @@ def throughput(root: Path) -> tuple[float, float]:
     n, seconds = 0, 0.0
     for prev, cur in itertools.pairwise(shards):
         gap = cur.stat().st_mtime - prev.stat().st_mtime
-        if gap <= GAP_S:
+        if CHECKOUT_S < gap <= GAP_S:  # shards of one checkout: written together
             n += len(read_meta(cur))
             seconds += gap
     hours = seconds / 3600
