@@ -95,7 +95,7 @@ def repair_dataset(root: str | Path, workers: int = 2,
     """Repair every shard of a dataset folder (`repair_shard`, one shard per job on
     `workers` processes; 1: in this process). A file named STOP in the folder ends the run
     after the shards in flight (and is removed). `progress(done, total, totals)`."""
-    from .builder import STOP_FILE
+    from .builder import STOP_FILE, _InlinePool
 
     root = Path(root)
     profile, sim_seconds = build_settings(root)
@@ -115,32 +115,23 @@ def repair_dataset(root: str | Path, workers: int = 2,
             totals["rewritten"].append(res["shard"])
 
     done = 0
-    if workers <= 1:
-        for s in shards:
-            if stop.exists():
+    # One worker runs in this process (the builder's inline pool): simpler to debug.
+    pool = _InlinePool() if workers <= 1 else ProcessPoolExecutor(max_workers=workers)
+    with pool:
+        queue = list(shards)
+        running: set[Future] = set()
+        while queue or running:
+            while queue and len(running) < max(1, workers) and not stop.exists():
+                running.add(pool.submit(repair_shard, str(queue.pop(0)), profile, sim_seconds))
+            if not running:
                 totals["stopped"] = True
                 break
-            add(repair_shard(str(s), profile, sim_seconds))
-            done += 1
-            if progress:
-                progress(done, len(shards), totals)
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            queue = list(shards)
-            running: set[Future] = set()
-            while queue or running:
-                while queue and len(running) < workers and not stop.exists():
-                    running.add(pool.submit(repair_shard, str(queue.pop(0)), profile,
-                                            sim_seconds))
-                if not running:
-                    totals["stopped"] = True
-                    break
-                finished, running = wait(running, return_when=FIRST_COMPLETED)
-                for f in finished:
-                    add(f.result())
-                    done += 1
-                    if progress:
-                        progress(done, len(shards), totals)
+            finished, running = wait(running, return_when=FIRST_COMPLETED)
+            for f in finished:
+                add(f.result())
+                done += 1
+                if progress:
+                    progress(done, len(shards), totals)
     if stop.exists():
         totals["stopped"] = totals["stopped"] or done < len(shards)
         stop.unlink(missing_ok=True)
