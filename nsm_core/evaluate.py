@@ -178,6 +178,7 @@ class GarmentScore:
     type: str
     scores: dict[str, dict] = field(default_factory=dict)
     space: str = "v1"  # the record's design space
+    profile: str = "v1"  # the drape profile of the record's folder (what it is scored on)
     gaps: dict[str, np.ndarray] = field(default_factory=dict)
     raw_gaps: dict[str, np.ndarray] = field(default_factory=dict)
     mask_iou: float | None = None
@@ -192,16 +193,18 @@ class GarmentScore:
     def to_dict(self) -> dict:
         """JSON-friendly summary (no per-pair arrays)."""
         return _clean({"id": self.id, "type": self.type, "space": self.space,
-                       "category": self.category,
+                       "profile": self.profile, "category": self.category,
                        "unseen": self.type in UNSEEN_TYPES, "mask_iou": self.mask_iou,
                        "readout_ms": self.readout_ms, "error": self.error, **self.scores})
 
 
 def evaluate_garment(model, garment, sources: Sequence[str] = MASK_SOURCES,
-                     oracle_res: Sequence[int] = (), frames=None, seed: int = 0
-                     ) -> GarmentScore:
+                     oracle_res: Sequence[int] = (), frames=None, seed: int = 0,
+                     profile: str | None = None) -> GarmentScore:
     """Scores of one dataset garment: the model's mesh per mask source (model may be None)
-    and, per R in `oracle_res`, the readout of its ground-truth maps baked at R²."""
+    as draped with `profile` (the garment's folder's: a model with profile input is scored
+    on the physics the garment was draped with) and, per R in `oracle_res`, the readout of
+    its ground-truth maps baked at R²."""
     from .pipeline import mask_agreement
     from .uv import bake_garment
 
@@ -212,7 +215,7 @@ def evaluate_garment(model, garment, sources: Sequence[str] = MASK_SOURCES,
     try:
         if model is not None:
             for src in sources:
-                r = model.mesh(garment.pattern, masks=src)
+                r = model.mesh(garment.pattern, masks=src, profile=profile)
                 res.scores[src], res.gaps[src] = score_readout(r.readout, gt, box.panel_id,
                                                                box.uv, seed)
                 res.raw_gaps[src] = raw_seam_gaps(r.readout)
@@ -323,10 +326,12 @@ def evaluate(model, dataset, split: str = "test", types: Sequence[str] | None = 
             g = ds.load(rec)
         except Exception as exc:  # noqa: BLE001 — a garment whose box mesh changed, say
             scores.append(GarmentScore(rec.id, rec.type, space=rec.space,
+                                       profile=ds.profile,
                                        error=f"{type(exc).__name__}: {exc}"))
             continue
-        scores.append(evaluate_garment(model, g, MASK_SOURCES, oracle_res, frames, seed))
-        scores[-1].space = rec.space
+        scores.append(evaluate_garment(model, g, MASK_SOURCES, oracle_res, frames, seed,
+                                       ds.profile))
+        scores[-1].space, scores[-1].profile = rec.space, ds.profile
     report = build_report(scores, sources)
     groups = sorted({space_group(s.space) for s in scores})
     report["by_space"] = {
@@ -334,6 +339,9 @@ def evaluate(model, dataset, split: str = "test", types: Sequence[str] | None = 
         for g in groups}
     report.update({
         "split": split, "res": None if model is None else int(model.res),
+        # The drape profiles D tells apart ([] for one learnt physics): each garment is
+        # meshed in its own folder's profile.
+        "model_profiles": list(getattr(model, "profiles", ())),
         "sources": sources, "units": "cm", "n_garments": len(recs),
         "n_scored": sum(s.error is None for s in scores), "limit_per_type": limit,
         "categories": category_types(TEMPLATE_TYPES), "row_types": row_types(),

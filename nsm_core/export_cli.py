@@ -24,6 +24,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                         "default), always, or never (then such a pattern is an error)")
     e.add_argument("--cache", type=Path, help="physics cache folder (default: "
                                               "$NSM_PHYSICS_CACHE or ~/.cache/nsm-studio/physics)")
+    e.add_argument("--quality", choices=("auto", "always", "never"), default="auto",
+                   help="mesh with the model folder's 128² quality model (model_128.pt) when "
+                        "it has one (auto, default), always (an error without one), or never "
+                        "(the 64² live model)")
     e.add_argument("--json", action="store_true", help="print timings and sizes as JSON")
     e.set_defaults(func=cmd_export)
 
@@ -64,7 +68,7 @@ def cmd_export(args: argparse.Namespace) -> int:
             (export_svg if suffix == ".svg" else export_dxf)(pattern, out)
             print(f"wrote {out}")
             return 0
-        model = GarmentModel.from_run(args.model or MODEL_DIR)
+        model = GarmentModel.for_export(args.model or MODEL_DIR, args.quality)
         if args.masks != "pattern":
             result = model.mesh(pattern, masks=args.masks)
         else:
@@ -86,6 +90,7 @@ def cmd_export(args: argparse.Namespace) -> int:
             "source": "physics" if physics else "model",
             **{k: round(v, 2) for k, v in result.timings.items()}}
     if not physics:
+        info["res"] = int(model.res)  # the UV maps' resolution: 128 from a quality model
         info["in_range"] = bool(result.in_range)
         if not result.in_range:
             info["range_reason"] = result.range_reason

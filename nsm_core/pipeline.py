@@ -36,6 +36,10 @@ from .uv.frames import SlotFrame, is_mirrored, load_frames
 from .uv.garment import pattern_frames, pattern_masks
 
 MASK_SOURCES = ("pattern", "pca")
+# A model folder's quality decoder (128² maps, for a paused edit and exports) beside its
+# live `model.pt`: the same encoder, frames and design space, another resolution.
+QUALITY_FILE = "model_128.pt"
+QUALITY_CHOICES = ("auto", "always", "never")
 
 
 @dataclass
@@ -114,6 +118,64 @@ class GarmentModel:
         """The shipped model in `assets/model/` (raises ModelFileError when it is missing)."""
         return cls.from_run(MODEL_DIR, threads)
 
+    @staticmethod
+    def has_quality(folder: str | Path) -> bool:
+        """Whether a model folder holds a quality decoder (`QUALITY_FILE`)."""
+        return (Path(folder) / QUALITY_FILE).is_file()
+
+    @classmethod
+    def quality_from_run(cls, folder: str | Path, live: GarmentModel | None = None,
+                         threads: int | None = None) -> GarmentModel | None:
+        """The quality model of a model folder: its `QUALITY_FILE` decoder on the folder's
+        encoder, frames and design space (those of `live`, the folder's live model, when
+        given: nothing is read twice), or None when the folder has none. ModelFileError
+        when the file is unreadable, or its decoder was trained against another encoder
+        than the folder's (its γ would mean something else to it)."""
+        from .model.checkpoint import read_decoder
+
+        folder = Path(folder)
+        path = folder / QUALITY_FILE
+        if not path.is_file():
+            return None
+        decoder, meta = read_decoder(path)
+        if live is None:
+            live = cls.from_run(folder, threads)
+        want = live.encoder.digest()
+        got = meta.get("encoder_digest")
+        if got is None:
+            raise ModelFileError(path, "the file does not say which encoder its decoder was "
+                                       "trained against, so it cannot be used with "
+                                       f"{folder / 'encoder.npz'}; retrain it with "
+                                       "`nsm train --encoder` on that encoder")
+        if got != want:
+            raise ModelFileError(path, f"its decoder was trained against another encoder "
+                                       f"({got[:12]}) than {folder / 'encoder.npz'} "
+                                       f"({want[:12]}); train it with `nsm train --encoder "
+                                       f"{folder / 'encoder.npz'}`")
+        if decoder.config.gamma_dim != live.encoder.dim:
+            raise ModelFileError(path, f"its decoder takes γ of {decoder.config.gamma_dim} "
+                                       f"values, the encoder gives {live.encoder.dim}")
+        return cls(decoder, live.encoder, live.frames, threads, live.space,
+                   limit=live.gamma_limits is not None)
+
+    @classmethod
+    def for_export(cls, folder: str | Path, quality: str = "auto",
+                   threads: int | None = None) -> GarmentModel:
+        """The model an export meshes with: the folder's quality model when it has one
+        (`quality` auto), must have one (always: ModelFileError when not), or the live
+        model (never)."""
+        if quality not in QUALITY_CHOICES:
+            raise ValueError(f"quality must be one of {', '.join(QUALITY_CHOICES)}")
+        live = cls.from_run(folder, threads)
+        if quality == "never":
+            return live
+        q = cls.quality_from_run(folder, live, threads)
+        if q is None and quality == "always":
+            raise ModelFileError(Path(folder) / QUALITY_FILE,
+                                 "no quality model in this folder (train one at --res 128 "
+                                 "on its encoder and frames, see docs/model.md)")
+        return q or live
+
     # ---- the three stages ----------------------------------------------------------------
 
     def encode(self, pattern: SewingPattern) -> np.ndarray:
@@ -130,22 +192,37 @@ class GarmentModel:
             return np.asarray(gamma, dtype=np.float32), {}
         return self.gamma_limits.apply(gamma)
 
-    def decode_maps(self, gamma: np.ndarray, slots: list[str] | None = None
-                    ) -> dict[str, np.ndarray]:
+    def decode_maps(self, gamma: np.ndarray, slots: list[str] | None = None,
+                    profile: str | None = None) -> dict[str, np.ndarray]:
         """(R, R, 3) float32 cm UV-position map per slot (default: every present slot), of
-        γ limited to the training range (`limit_gamma`)."""
-        return self._decode_limited(self.limit_gamma(gamma)[0], slots)
+        γ limited to the training range (`limit_gamma`), as draped with `profile`."""
+        return self._decode_limited(self.limit_gamma(gamma)[0], slots, profile)
+
+    @property
+    def profiles(self) -> tuple[str, ...]:
+        """The drape profiles D tells apart (() when it takes none: it learnt one)."""
+        return self.decoder.config.profiles
+
+    def _profile_row(self, profile: str | None) -> torch.Tensor | None:
+        """D's profile input for one garment: None for a D without one (it knows a single
+        physics, so any profile gets that), else the row of `profile` (None: D's
+        default); ValueError for a profile D does not know."""
+        cfg = self.decoder.config
+        if not cfg.profile_input:
+            return None
+        return torch.tensor([cfg.profile_index(profile)])
 
     @torch.inference_mode()
-    def _decode_limited(self, gamma: np.ndarray, slots: list[str] | None = None
-                        ) -> dict[str, np.ndarray]:
+    def _decode_limited(self, gamma: np.ndarray, slots: list[str] | None = None,
+                        profile: str | None = None) -> dict[str, np.ndarray]:
         # γ here is already the limited one (`mesh` limits it once, for D and the report).
         slots = self._present_slots(gamma) if slots is None else slots
         if not slots:
             return {}
         g = torch.as_tensor(np.asarray(gamma, dtype=np.float32))[None]
         idx = torch.tensor([self._slot_index[s] for s in slots])
-        out = self.decoder(g, torch.zeros(len(slots), dtype=torch.long), idx)
+        out = self.decoder(g, torch.zeros(len(slots), dtype=torch.long), idx,
+                           self._profile_row(profile))
         arr = out.permute(0, 2, 3, 1).numpy()
         return {s: arr[i] for i, s in enumerate(slots)}
 
@@ -154,10 +231,13 @@ class GarmentModel:
         return self.decode_maps(gamma), self.encoder.masks(gamma, self.res, self.frames)
 
     def mesh(self, source: SewingPattern | np.ndarray, template: SewingPattern | None = None,
-             masks: str | None = None) -> MeshResult:
+             masks: str | None = None, profile: str | None = None) -> MeshResult:
         """Mesh of a pattern (masks from its real outlines by default) or of γ (PCA⁻¹
-        outlines on `template`'s structure, default the type with γ's groups)."""
+        outlines on `template`'s structure, default the type with γ's groups). `profile`:
+        the drape profile to preview (default D's own default, v2 for a model with
+        profile input; ignored by a model without one)."""
         t0 = time.perf_counter()
+        self._profile_row(profile)  # an unknown profile fails before any work
         if isinstance(source, SewingPattern):
             from .slots import match_slots
 
@@ -168,7 +248,7 @@ class GarmentModel:
                 raise view.error()
             if not view.direct:
                 assert view.slot_pattern is not None  # an encodable view has one
-                res = self.mesh(view.slot_pattern, template, masks)
+                res = self.mesh(view.slot_pattern, template, masks, profile)
                 res.readout = view.split_back(res.readout)
                 res.pattern = source
                 return res
@@ -191,7 +271,7 @@ class GarmentModel:
             assert self.gamma_limits is not None  # nothing is limited without limits
             cov.note_limited(limited, self.gamma_limits.words)
         t1 = time.perf_counter()
-        maps = self._decode_limited(gamma_d)
+        maps = self._decode_limited(gamma_d, profile=profile)
         t2 = time.perf_counter()
         use_pca = pattern is None or masks == "pca"
         if not use_pca and masks != "pattern":
@@ -275,5 +355,5 @@ def mask_agreement(pattern: SewingPattern, encoder: PCAEncoder, res: int,
     return out
 
 
-__all__ = ["GarmentModel", "MeshResult", "MODEL_DIR", "swap_group", "template_for_groups",
-           "mask_agreement"]
+__all__ = ["GarmentModel", "MeshResult", "MODEL_DIR", "QUALITY_CHOICES", "QUALITY_FILE",
+           "swap_group", "template_for_groups", "mask_agreement"]

@@ -113,6 +113,19 @@ def write_folders(run: str | os.PathLike, counts: list[dict]) -> None:
                       + "\n")
 
 
+def read_build_info(root: str | Path) -> dict:
+    """A dataset folder's `build.json` (how it was built: seed, profile, settings);
+    DatasetError when it is missing or unreadable."""
+    try:
+        info = json.loads((Path(root) / "build.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise DatasetError(f"{root}: no readable build.json ({exc}); cannot tell how its "
+                           f"garments were draped") from None
+    if not isinstance(info, dict):
+        raise DatasetError(f"{root}: build.json is not an object")
+    return info
+
+
 class GarmentDataset:
     """A dataset folder of shards. Split as the paper: per type, the first 90 % of the
     accepted garments in generation (index) order are train, the rest test."""
@@ -121,6 +134,14 @@ class GarmentDataset:
         self.root = Path(root)
         if not self.root.is_dir():
             raise DatasetError(f"{self.root}: no such dataset folder")
+
+    @cached_property
+    def profile(self) -> str:
+        """The drape profile every garment of the folder was draped with (`build.json`'s
+        `profile`; "v1", dataset v1's, where it names none or there is no build.json)."""
+        if not (self.root / "build.json").is_file():
+            return "v1"
+        return str(read_build_info(self.root).get("profile", "v1"))
 
     @cached_property
     def all_records(self) -> list[GarmentRecord]:

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from ..pattern.io import pattern_from_dict
+from .dataset import read_build_info
 from .shards import SHARD_GLOB, DatasetError, GarmentRecord, faces_digest, read_shard, write_shard
 
 
@@ -36,11 +37,7 @@ def build_settings(root: Path) -> tuple[str, float | None]:
     refuses a folder whose recorded profile settings are not today's."""
     from ..drape.profiles import profile_record
 
-    try:
-        info = json.loads((root / "build.json").read_text())
-    except (OSError, ValueError) as exc:
-        raise DatasetError(f"{root}: no readable build.json ({exc}); cannot tell how its "
-                           f"garments were draped") from None
+    info = read_build_info(root)
     profile = info.get("profile", "v1")
     if "drape" in info and info["drape"] != profile_record(profile):
         raise DatasetError(f"{root} was draped with other '{profile}' settings than today's; "

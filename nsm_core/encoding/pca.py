@@ -272,6 +272,21 @@ class PCAEncoder:
 
     # ---- files -------------------------------------------------------------------------
 
+    def digest(self) -> str:
+        """SHA-1 of what decides γ (m, h, whitening, groups and every fitted group's
+        mean, components and spread, as float64): the same for an encoder and its saved
+        and reloaded file (the .npz bytes are not: the zip holds timestamps), so a model
+        file can record which encoder its decoder was trained against."""
+        import hashlib
+
+        h = hashlib.sha1(json.dumps({"m": self.m, "h": self.h, "whiten": self.whiten,
+                                     "groups": self.groups,
+                                     "fitted": self.fitted_groups}).encode())
+        for g in self.fitted_groups:
+            for a in (self.pca[g].mean, self.pca[g].components, self.pca[g].std):
+                h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+        return h.hexdigest()
+
     def _config(self) -> dict:
         return {"format": FORMAT, "version": VERSION, "m": self.m, "h": self.h,
                 "whiten": self.whiten, "groups": self.groups,

@@ -3,7 +3,9 @@
 Two kinds, both plain dicts of tensors and JSON-like values (no pickled classes, so the
 weights-only unpickler reads them and refuses anything else):
 - `model.pt`: {"format": "nsm-decoder", "version", "decoder_config", "state_dict",
-  "slots", "epoch"} — what inference needs, with the run's encoder.npz and uv_frames.json;
+  "slots", "epoch", "encoder_digest"} — what inference needs, with the run's encoder.npz
+  and uv_frames.json (`encoder_digest`: `PCAEncoder.digest()` of the encoder D was
+  trained against; files before it have none);
 - `checkpoint.pt`: {"format": "nsm-checkpoint", "version", "epoch", "model",
   "optimizer", "train_config", "decoder_config", "history", "slots"} — to resume.
 """
@@ -92,6 +94,13 @@ def load_weights(path: Path, model: M, state: object) -> M:
 def load_decoder(path: str | os.PathLike, expect: dict | None = None) -> Decoder:
     """Decoder D from a `model.pt` (eval mode). `expect` {field: value} checks the config
     (e.g. {"res": 64}); a missing, truncated, unsafe or mismatched file raises ModelFileError."""
+    return read_decoder(path, expect)[0]
+
+
+def read_decoder(path: str | os.PathLike, expect: dict | None = None
+                 ) -> tuple[Decoder, dict]:
+    """(D in eval mode, the file's other entries: epoch, encoder_digest (None in files
+    from before it), slots) of a `model.pt`, from one read; errors as `load_decoder`."""
     path = Path(path)
     obj = read_model_file(path, DECODER_FORMAT)
     cfg = decoder_config_from(path, obj.get("decoder_config"))
@@ -100,7 +109,9 @@ def load_decoder(path: str | os.PathLike, expect: dict | None = None) -> Decoder
             raise ModelFileError(path, f"the model has {k}={getattr(cfg, k, None)!r}, "
                                        f"expected {v!r}")
     check_slots(path, obj.get("slots"))
-    return build_decoder(path, cfg, obj.get("state_dict")).eval()
+    meta = {"epoch": obj.get("epoch"), "slots": obj.get("slots"),
+            "encoder_digest": obj.get("encoder_digest")}
+    return build_decoder(path, cfg, obj.get("state_dict")).eval(), meta
 
 
 def check_slots(path: Path, slots: object) -> None:
@@ -114,8 +125,13 @@ def check_slots(path: Path, slots: object) -> None:
                                    f"{len(names)} slots")
 
 
-def save_decoder(model: Decoder, path: str | os.PathLike, slots: list[str], epoch: int) -> None:
-    """Write `model.pt` atomically."""
-    save_atomic({"format": DECODER_FORMAT, "version": VERSION,
-                 "decoder_config": model.config.to_dict(), "state_dict": model.state_dict(),
-                 "slots": list(slots), "epoch": int(epoch)}, path)
+def save_decoder(model: Decoder, path: str | os.PathLike, slots: list[str], epoch: int,
+                 encoder_digest: str | None = None) -> None:
+    """Write `model.pt` atomically; `encoder_digest`: `PCAEncoder.digest()` of the encoder
+    D was trained against (a quality model must share it with the live one)."""
+    obj = {"format": DECODER_FORMAT, "version": VERSION,
+           "decoder_config": model.config.to_dict(), "state_dict": model.state_dict(),
+           "slots": list(slots), "epoch": int(epoch)}
+    if encoder_digest is not None:
+        obj["encoder_digest"] = str(encoder_digest)
+    save_atomic(obj, path)

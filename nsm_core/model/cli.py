@@ -49,6 +49,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--device", choices=DEVICES, default="cpu",
                    help="where to train: cpu (default), cuda (under torchrun: one GPU per "
                         "process) or auto (cuda when there is one)")
+    p.add_argument("--profile-input", action="store_true",
+                   help="tell D each garment's drape profile (its folder's build.json: v1, "
+                        "v2), so folders draped with other physics are learnt apart; the "
+                        "app and `nsm export` then preview v2's")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_train)
 
@@ -66,7 +70,7 @@ def cmd_train(args: argparse.Namespace) -> int:
                              else tuple(t.strip() for t in args.types.split(","))),
                       weights=LossWeights(args.w_rec, args.w_inn, args.w_int, args.w_nor),
                       encoder=args.encoder, init=args.init, lr_schedule=args.lr_schedule,
-                      device=args.device)
+                      device=args.device, profile_input=args.profile_input)
     done = run_training("nsm train", train, cfg, args)
     if done is None:
         return 1

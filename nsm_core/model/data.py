@@ -164,6 +164,8 @@ class MapDataset(Dataset):
         self.dir = Path(dataset.root) / f"cache_{self.res}"
         self.digest = frames_digest(frames)
         self.gamma: np.ndarray | None = None
+        # Embedding row of each drape profile, for a D with profile input (`set_profiles`).
+        self.profile_rows: dict[str, int] | None = None
 
     def __len__(self) -> int:
         return len(self.records)
@@ -210,6 +212,20 @@ class MapDataset(Dataset):
             text = self._arrays(i)["pattern"].tobytes().decode()
         return pattern_from_dict(json.loads(text), name=self.records[i].id)
 
+    def profile_of(self, i: int) -> str:
+        """The drape profile of item i: its dataset folder's (`GarmentDataset.profile`)."""
+        return self.dataset.profile
+
+    def set_profiles(self, profiles: tuple[str, ...]) -> None:
+        """Give every item its profile's row in `profiles` (a D's `DecoderConfig.profiles`);
+        ValueError when an item's profile is not among them."""
+        rows = {p: k for k, p in enumerate(profiles)}
+        for i in range(len(self)):
+            if self.profile_of(i) not in rows:
+                raise ValueError(f"{self.records[i].id}: drape profile {self.profile_of(i)!r} "
+                                 f"is not one of the decoder's {profiles}")
+        self.profile_rows = rows
+
     def set_encoder(self, encoder) -> None:
         """Compute γ (len, dim) float32 of every item with a fitted PCAEncoder."""
         g = [encoder.encode(self.pattern(i)) for i in range(len(self))]
@@ -252,9 +268,12 @@ class MapDataset(Dataset):
         if self.gamma is None:
             raise RuntimeError("call set_encoder(encoder) before reading items")
         d = self._arrays(i)
-        return {"gamma": self.gamma[i], "slots": d["slots"], "mask": d["mask"],
+        item = {"gamma": self.gamma[i], "slots": d["slots"], "mask": d["mask"],
                 "position": d["position"], "normal": d["normal"], "texel_cm": d["texel_cm"],
                 "stitch_slots": d["stitch_slots"], "stitch_uv": d["stitch_uv"], "index": i}
+        if self.profile_rows is not None:
+            item["profile"] = self.profile_rows[self.profile_of(i)]
+        return item
 
 
 def collate_garments(items: list[dict]) -> dict[str, torch.Tensor]:
@@ -262,7 +281,8 @@ def collate_garments(items: list[dict]) -> dict[str, torch.Tensor]:
 
     gamma (B, dim); garment, slot (P,) int64; target, normal (P, 3, R, R) float32;
     mask (P, R, R) bool; texel_cm (P,) cm; stitch_a, stitch_b (S,) int64 into the panels;
-    uv_a, uv_b (S, k, 2) float32 grid_sample coords; index (B,) dataset indices.
+    uv_a, uv_b (S, k, 2) float32 grid_sample coords; index (B,) dataset indices; profile
+    (B,) int64 drape-profile rows when the items carry them (`MapDataset.set_profiles`).
     """
     garment, slot, sa, sb, uva, uvb = [], [], [], [], [], []
     offset = 0
@@ -283,7 +303,7 @@ def collate_garments(items: list[dict]) -> dict[str, torch.Tensor]:
         return (torch.from_numpy(np.concatenate(xs)).to(dtype) if xs
                 else torch.zeros(shape, dtype=dtype))
 
-    return {
+    out = {
         "gamma": torch.from_numpy(np.stack([it["gamma"] for it in items])).float(),
         "garment": torch.from_numpy(np.concatenate(garment)).long(),
         "slot": torch.from_numpy(np.concatenate(slot)).long(),
@@ -299,3 +319,6 @@ def collate_garments(items: list[dict]) -> dict[str, torch.Tensor]:
         "uv_b": cat(uvb, (0, k, 2), torch.float32),
         "index": torch.tensor([it["index"] for it in items], dtype=torch.long),
     }
+    if items and "profile" in items[0]:
+        out["profile"] = torch.tensor([it["profile"] for it in items], dtype=torch.long)
+    return out

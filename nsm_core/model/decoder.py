@@ -8,6 +8,14 @@ z, SiLU; two coordinate channels so the convolutions know where in the frame the
 grow it to R × R; a 1×1 convolution gives 3 channels. All panels of all garments of a
 batch run as one batch.
 
+A decoder may also take the garment's *drape profile* (`DecoderConfig.profiles`, e.g.
+("v1", "v2")): dataset folders draped with other physics settings teach other drapes of
+the same design (v1 and v2 drapes of 24 v1 test designs differ by 1.17 cm Chamfer
+median, session 13), and a D that is not told which it is asked for learns their average.
+A learned embedding of the profile joins γ and the slot embedding at the trunk's input;
+without `profile` a garment gets `default_profile`. A config without profiles (every
+model file before them) has no such input.
+
 The network predicts normalised positions (Y − μ_slot) / σ: μ_slot (3, R, R) cm is the
 slot's mean map (per texel, the mean draped position over the training garments whose
 mask covers it; uncovered texels take the nearest covered value), σ cm one global
@@ -43,9 +51,23 @@ class DecoderConfig:
     hidden: int = 256
     base: int = 8
     channels: tuple[int, ...] = field(default_factory=lambda: (96, 48, 24, 16))
+    # Drape profiles D is told apart (embedding rows, in order); () for no profile input.
+    profiles: tuple[str, ...] = ()
+    profile_dim: int = 8
+    default_profile: str = ""  # the profile a garment gets when none is given
 
     def __post_init__(self) -> None:
         self.channels = tuple(int(c) for c in self.channels)
+        self.profiles = tuple(str(p) for p in self.profiles)
+        if len(set(self.profiles)) != len(self.profiles):
+            raise ValueError(f"profiles named twice: {self.profiles}")
+        if self.profiles:
+            self.default_profile = self.default_profile or self.profiles[-1]
+            if self.default_profile not in self.profiles:
+                raise ValueError(f"default profile {self.default_profile!r} is not one of "
+                                 f"{self.profiles}")
+        elif self.default_profile:
+            raise ValueError("default_profile needs profiles")
         if self.res not in RESOLUTIONS:
             raise ValueError(f"res must be one of {RESOLUTIONS}, got {self.res}")
         if self.base < 1 or self.res % self.base or (self.res // self.base) & (
@@ -66,7 +88,21 @@ class DecoderConfig:
         """JSON-friendly dict (for checkpoints)."""
         d = asdict(self)
         d["channels"] = list(self.channels)
+        d["profiles"] = list(self.profiles)
         return d
+
+    @property
+    def profile_input(self) -> bool:
+        """Whether D takes a drape profile per garment."""
+        return bool(self.profiles)
+
+    def profile_index(self, name: str | None) -> int:
+        """Embedding row of a profile (None: the default); ValueError for an unknown one."""
+        name = name or self.default_profile
+        if name not in self.profiles:
+            known = ", ".join(self.profiles) or "none: this model takes no profile"
+            raise ValueError(f"unknown drape profile {name!r} (this model knows {known})")
+        return self.profiles.index(name)
 
 
 @lru_cache(maxsize=16)
@@ -143,8 +179,13 @@ class Decoder(nn.Module):
         self.config = cfg = config or DecoderConfig()
         w = cfg.widths()
         self.slot_embedding = nn.Embedding(cfg.n_slots, cfg.slot_dim)
+        n_in = cfg.gamma_dim + cfg.slot_dim
+        self.profile_embedding: nn.Embedding | None = None
+        if cfg.profile_input:
+            self.profile_embedding = nn.Embedding(len(cfg.profiles), cfg.profile_dim)
+            n_in += cfg.profile_dim
         self.trunk = nn.Sequential(
-            nn.Linear(cfg.gamma_dim + cfg.slot_dim, cfg.hidden), nn.SiLU(),
+            nn.Linear(n_in, cfg.hidden), nn.SiLU(),
             nn.Linear(cfg.hidden, cfg.hidden), nn.SiLU())
         self.stem = nn.Linear(cfg.hidden, w[0] * cfg.base * cfg.base)
         for layer in [*self.trunk, self.stem]:
@@ -177,11 +218,29 @@ class Decoder(nn.Module):
         self.slot_mean.copy_(m.expand_as(self.slot_mean))
         self.pos_scale.fill_(float(scale))
 
+    def _inputs(self, gamma: torch.Tensor, garment: torch.Tensor, slot: torch.Tensor,
+                profile: torch.Tensor | None) -> torch.Tensor:
+        """The trunk's input per panel: γ of its garment, its slot embedding and (with
+        profile input) its garment's profile embedding (`profile` (B,) rows, None: the
+        default profile); a profile given to a D without profile input is refused."""
+        parts = [gamma[garment], self.slot_embedding(slot)]
+        if self.profile_embedding is None:
+            if profile is not None:
+                raise ValueError("this decoder takes no drape profile")
+        else:
+            if profile is None:
+                row = self.config.profile_index(None)
+                profile = torch.full((len(gamma),), row, dtype=torch.long, device=gamma.device)
+            parts.append(self.profile_embedding(profile)[garment])
+        return torch.cat(parts, 1)
+
     def forward_normalised(self, gamma: torch.Tensor, garment: torch.Tensor,
-                           slot: torch.Tensor) -> torch.Tensor:
-        """(P, 3, R, R) normalised maps; γ (B, gamma_dim), garment (P,) into B, slot (P,)."""
+                           slot: torch.Tensor, profile: torch.Tensor | None = None
+                           ) -> torch.Tensor:
+        """(P, 3, R, R) normalised maps; γ (B, gamma_dim), garment (P,) into B, slot (P,),
+        profile (B,) embedding rows or None (the default profile)."""
         cfg = self.config
-        z = self.trunk(torch.cat([gamma[garment], self.slot_embedding(slot)], 1))
+        z = self.trunk(self._inputs(gamma, garment, slot, profile))
         x = self.stem(z).view(len(slot), -1, cfg.base, cfg.base)
         for block in self.blocks:
             x = block(x, z)
@@ -192,9 +251,10 @@ class Decoder(nn.Module):
         head = torch.einsum("oc,pchw->pohw", self.head.weight[:, :, 0, 0], x)
         return head + self.head.bias[:, None, None] + coarse  # type: ignore[index]
 
-    def forward(self, gamma: torch.Tensor, garment: torch.Tensor, slot: torch.Tensor
-                ) -> torch.Tensor:
+    def forward(self, gamma: torch.Tensor, garment: torch.Tensor, slot: torch.Tensor,
+                profile: torch.Tensor | None = None) -> torch.Tensor:
         """(P, 3, R, R) float32 cm: one map per panel; panel p is slot `slot[p]` of garment
-        `garment[p]`, whose embedding is γ[garment[p]] (γ: (B, gamma_dim))."""
-        out = self.forward_normalised(gamma, garment, slot)
+        `garment[p]`, whose embedding is γ[garment[p]] (γ: (B, gamma_dim)) and whose drape
+        profile is row `profile[garment[p]]` (None: the config's default profile)."""
+        out = self.forward_normalised(gamma, garment, slot, profile)
         return out * self.pos_scale + self.slot_mean[slot]

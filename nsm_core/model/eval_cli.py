@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 DEFAULT_ABLATION_EPOCHS = 3
 
@@ -29,7 +30,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="also read out the ground-truth maps baked at R² (the readout's own "
                         "error, no decoder), e.g. --res 64 128")
     p.add_argument("--oracle-only", action="store_true",
-                   help="no model: only the ground-truth readouts of --res (default 128)")
+                   help="no model: only the ground-truth readouts of --res (default 128), in "
+                        "the UV frames of --model RUN when given (else the shipped ones)")
     p.add_argument("--limit", type=int, default=None, metavar="N",
                    help="at most N garments per type")
     p.add_argument("--types", nargs="+", default=None, help="only these garment types")
@@ -106,21 +108,30 @@ def cmd_eval(args: argparse.Namespace) -> int:
         dataset = datasets[0]
         if args.task != "nsm":
             return _eval_task(args, dataset, data)
+        frames = None
         if args.oracle_only:
             model, model_dir = None, None
             oracle = args.res or [128]
+            if args.model:  # the ground truth read out in that run's own frames
+                from ..uv import load_frames
+
+                frames = load_frames(str(Path(args.model) / "uv_frames.json"))
         else:
             model = (GarmentModel.from_run(args.model, threads=args.threads) if args.model
                      else GarmentModel.from_assets(threads=args.threads))
             model_dir = args.model or "assets/model"
             oracle = args.res
         report = ev.evaluate(model, datasets, args.split, args.types, args.limit, oracle,
-                             progress, args.seed,
+                             progress, args.seed, frames=frames,
                              spaces=ev.SPACES.get(args.space) if args.space else None)
     except (NSMError, DatasetError, ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     report["model"] = model_dir
+    # Whose UV frames the maps were baked and read out in (the model's own, or with
+    # --oracle-only the --model run's, else the shipped ones).
+    report["frames"] = str(Path(args.model) / "uv_frames.json") if args.model else \
+        "assets/uv_frames.json"
     report["data"] = data
     report["space"] = args.space or "all"
     if args.json:
@@ -172,6 +183,10 @@ def _eval_task(args: argparse.Namespace, dataset, data: str) -> int:
     report = evaluate_reconstruction(rc, dataset, args.task, args.split, args.types,
                                      args.limit, not args.no_progress, args.seed)
     report["model"] = model_dir
+    # Whose UV frames the maps were baked and read out in (the model's own, or with
+    # --oracle-only the --model run's, else the shipped ones).
+    report["frames"] = str(Path(args.model) / "uv_frames.json") if args.model else \
+        "assets/uv_frames.json"
     report["data"] = data
     if args.json:
         print(json.dumps(report, allow_nan=False))

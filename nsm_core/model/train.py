@@ -62,7 +62,7 @@ logger = logging.getLogger(__name__)
 TERMS = ("total", "rec", "inn", "int", "nor")
 # Settings that must not change when a run resumes (they change what is learnt).
 _FIXED = ("res", "seed", "m", "h", "whiten", "stitch_samples", "hidden", "slot_dim", "base",
-          "channels")
+          "channels", "profile_input")
 
 
 @dataclass
@@ -103,6 +103,9 @@ class TrainConfig:
     lr_schedule: str = "constant"  # or "cosine": lr·½(1 + cos(π·epoch/epochs))
     # cpu, cuda or auto (CUDA when there is one); not fixed on resume: a run may move.
     device: str = "cpu"
+    # Tell D each garment's drape profile (its folder's `build.json`), so folders draped
+    # with other physics (v1, v2) do not teach it their average (`decoder.py`).
+    profile_input: bool = False
 
     def to_dict(self) -> dict:
         """JSON-friendly dict (stored in the checkpoint)."""
@@ -138,6 +141,24 @@ class FolderMaps(MapDataset):
         part, j = self._at[i]
         return part._arrays(j)
 
+    def profile_of(self, i: int) -> str:
+        """The drape profile of item i's own folder."""
+        part, _ = self._at[i]
+        return part.dataset.profile
+
+
+def run_profiles(datasets) -> tuple[str, ...]:
+    """The drape profiles a profile-input D learns: those of the run's folders, in
+    `drape.profiles.PROFILES` order (a profile of no folder gets no untrained row)."""
+    from ..drape.profiles import PROFILES
+
+    have = {ds.profile for ds in datasets}
+    unknown = sorted(have - set(PROFILES))
+    if unknown:
+        raise ValueError(f"unknown drape profile(s) {unknown} in the dataset folders' "
+                         f"build.json (known: {', '.join(PROFILES)})")
+    return tuple(p for p in PROFILES if p in have)
+
 
 def _resolve_types(types: str | tuple[str, ...] | None) -> list[str] | None:
     """Types to train on; None (every type in the dataset) for 'all' or None."""
@@ -167,9 +188,9 @@ def _resolve_frames(cfg: TrainConfig, run: Path, patterns, resuming: bool
 
 
 def _read_frames(path: Path) -> dict[str, SlotFrame]:
-    """A run's own frames file, read afresh (load_frames caches by path, and a run folder
-    may be rewritten with other frames by --no-resume)."""
-    return load_frames.__wrapped__(str(path))
+    """A run's own frames file (`load_frames` reads it again once --no-resume rewrote it:
+    it caches per file version)."""
+    return load_frames(str(path))
 
 
 def epoch_lr(cfg: TrainConfig, epoch: int) -> float:
@@ -211,7 +232,7 @@ def _run_epoch(model: torch.nn.Module, ds: MapDataset, cfg: TrainConfig, epoch: 
     decoder otherwise (evaluation needs no gradient sync)."""
     def step(item: tuple[dict, int, bool]) -> tuple[dict[str, torch.Tensor], int]:
         batch, n, own = item
-        pred = model(batch["gamma"], batch["garment"], batch["slot"])
+        pred = model(batch["gamma"], batch["garment"], batch["slot"], batch.get("profile"))
         terms = nsm_losses(pred, batch, cfg.weights)
         if dist is not None and dist.active:
             counts = loss_counts(batch) if own else dict.fromkeys(TERMS[1:], 0.0)
@@ -348,9 +369,11 @@ def _train(cfg: TrainConfig, dist: Dist, progress: bool, say: Callable[[str], No
 
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
+    profiles = run_profiles([ds for ds, _, _ in splits]) if cfg.profile_input else ()
     dcfg = DecoderConfig(gamma_dim=encoder.dim, n_slots=len(reg.slot_names), res=cfg.res,
                          slot_dim=cfg.slot_dim, hidden=cfg.hidden, base=cfg.base,
-                         channels=cfg.channels)
+                         channels=cfg.channels, profiles=profiles,
+                         default_profile="v2" if "v2" in profiles else "")
     if ck is not None:
         model = build_decoder(ck_path, decoder_config_from(ck_path, ck.get("decoder_config")),
                               ck.get("model"))
@@ -365,6 +388,11 @@ def _train(cfg: TrainConfig, dist: Dist, progress: bool, say: Callable[[str], No
         if dist.main:  # DDP copies rank 0's buffers to the other ranks
             mean, scale = ds_train.normalisation()
             model.set_normalisation(torch.from_numpy(mean), scale)
+    if model.config.profile_input:
+        say(f"drape profiles: {', '.join(model.config.profiles)} "
+            f"(default {model.config.default_profile})")
+        ds_train.set_profiles(model.config.profiles)
+        ds_test.set_profiles(model.config.profiles)
     model.to(dist.device)
     net = dist.wrap(model)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
@@ -386,7 +414,7 @@ def _train(cfg: TrainConfig, dist: Dist, progress: bool, say: Callable[[str], No
                      "model": model.state_dict(), "optimizer": opt.state_dict(),
                      "train_config": cfg.to_dict(), "decoder_config": model.config.to_dict(),
                      "history": history, "slots": reg.slot_names, "data": counts}, ck_path)
-        save_decoder(model, run / "model.pt", reg.slot_names, epoch)
+        save_decoder(model, run / "model.pt", reg.slot_names, epoch, encoder.digest())
 
     spec = Epochs(
         lr_at=lambda e: epoch_lr(cfg, e),

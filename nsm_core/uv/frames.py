@@ -119,10 +119,26 @@ def save_frames(frames: dict[str, SlotFrame], path: Path = FRAMES_PATH) -> None:
     atomic_write_text(path, json.dumps(doc, indent=1) + "\n")
 
 
-@lru_cache(maxsize=4)
 def load_frames(path: str | None = None) -> dict[str, SlotFrame]:
-    """The shipped slot frames (`assets/uv_frames.json`)."""
+    """The slot frames of a `uv_frames.json` (default the shipped `assets/uv_frames.json`).
+
+    Cached per file version (resolved path, modification time, size): a long-lived
+    process (the app, a training run rewritten by --no-resume) reads a rewritten file
+    again instead of being served the old frames. Callers must not modify the result."""
     p = Path(path) if path else FRAMES_PATH
+    try:
+        st = p.stat()
+        version: tuple = (str(p.resolve()), st.st_mtime_ns, st.st_size)
+    except OSError:
+        version = (str(p), None, None)  # (reading it below raises the clear error)
+    return _load_frames_version(*version)
+
+
+@lru_cache(maxsize=8)
+def _load_frames_version(path: str, mtime_ns: int | None, size: int | None
+                         ) -> dict[str, SlotFrame]:
+    """`load_frames` of one version of a file (the cache key; the last two only key)."""
+    p = Path(path)
     try:
         doc = json.loads(p.read_text(encoding="utf-8"))
         frames = {s: SlotFrame(s, (float(d["origin"][0]), float(d["origin"][1])),

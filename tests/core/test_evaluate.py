@@ -212,6 +212,36 @@ def test_cli_json_contract(tiny_model, dataset_split, tmp_path, capsys):
                       "oracle@32", "error"}
 
 
+def test_oracle_only_reads_out_in_the_model_runs_own_frames(tiny_model, dataset_split,
+                                                            tmp_path, capsys, monkeypatch):
+    from nsm_core.uv.frames import SlotFrame
+
+    ds, split, types = dataset_split
+    run = tmp_path / "run"
+    run.mkdir()
+    # The run's frames: the shipped ones, each 10 % larger (a refit for a wider space).
+    own = {s: SlotFrame(s, f.origin, f.extent * 1.1) for s, f in tiny_model.frames.items()}
+    save_frames(own, run / "uv_frames.json")
+    used: list[dict] = []
+    evaluate_garment = ev.evaluate_garment
+
+    def spy(model, garment, sources, oracle_res, frames=None, seed=0, profile=None):
+        used.append(frames)
+        return evaluate_garment(model, garment, sources, oracle_res, frames, seed, profile)
+
+    monkeypatch.setattr(ev, "evaluate_garment", spy)
+    args = ["eval", "--json", "--oracle-only", "--data", str(ds.root), "--split", split,
+            "--types", types[0], "--limit", "1", "--res", "32", "--no-progress"]
+    assert main([*args, "--model", str(run)]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["frames"] == str(run / "uv_frames.json") and report["model"] is None
+    assert used and all(dict(f) == own for f in used)
+    used.clear()
+    assert main(args) == 0  # without --model: the shipped frames
+    assert json.loads(capsys.readouterr().out)["frames"] == "assets/uv_frames.json"
+    assert used and all(dict(f) == dict(load_frames()) for f in used)
+
+
 def test_cli_reports_a_missing_model(tmp_path, capsys):
     rc = main(["eval", "--model", str(tmp_path), "--data", str(tmp_path), "--no-progress"])
     assert rc == 1 and "error" in capsys.readouterr().err

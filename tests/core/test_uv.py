@@ -149,3 +149,23 @@ def test_panel_frames_fit_each_panel_and_survive_a_file_round_trip(tmp_path):
     assert np.array_equal(m0, m1)
     assert not np.array_equal(pattern_masks(tee, 64, slots)[slot_of],
                               pattern_masks(moved, 64, slots)[slot_of])
+
+
+def test_a_rewritten_frames_file_is_read_again(tmp_path):
+    import os
+
+    from nsm_core.errors import ModelFileError
+    from nsm_core.uv.frames import SlotFrame, load_frames, save_frames
+
+    path = tmp_path / "uv_frames.json"
+    save_frames({"shirt_front": SlotFrame("shirt_front", (0.0, 0.0), 60.0)}, path)
+    first = load_frames(str(path))
+    assert load_frames(str(path)) is first  # cached while the file is unchanged
+    save_frames({"shirt_front": SlotFrame("shirt_front", (1.0, 2.0), 70.0)}, path)
+    st = path.stat()  # same size: make sure the time differs even on a coarse clock
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
+    again = load_frames(str(path))
+    assert again["shirt_front"].extent == 70.0 and again["shirt_front"].origin == (1.0, 2.0)
+    path.unlink()
+    with pytest.raises(ModelFileError, match="cannot read the slot UV frames"):
+        load_frames(str(path))
