@@ -52,6 +52,10 @@ ACTIONS: tuple[ActionSpec, ...] = (
                checkable=True, checked=True, toolbar="pattern",
                tip="A faint outline of each piece as the model understands it: where it "
                    "departs from yours, the preview is less exact"),
+    ActionSpec("quality_pause", "&View", "&Quality mesh when I pause", "quality.set_enabled",
+               checkable=True, checked=True,
+               tip="When you pause, show the garment from the finer 128² model (where the "
+                   "model folder has one); the live preview follows the mouse meanwhile"),
     ActionSpec("fit", "&View", "&Fit pattern", "pattern_view.fit", ("Ctrl+0",),
                toolbar="pattern"),
     ActionSpec("relayout", "&View", "&Lay pieces out again", "pattern_view.relayout",

@@ -14,6 +14,7 @@ from PySide6.QtWidgets import QFileDialog, QMessageBox
 from nsm_core.errors import NSMError, PatternError
 
 from .files import Autosaver, RecentFiles, example_files, load_any
+from .quality import QUALITY_PAUSE_MS
 from .session import IMPORT_KINDS, MeshJobResult
 
 if TYPE_CHECKING:
@@ -193,6 +194,38 @@ class FilesController:
         self.s.set_interpolation_b(pattern, name)
 
 
+class QualityController:
+    """Times the pause after a live mesh and asks for the quality mesh (`app/quality.py`)."""
+
+    def __init__(self, window: MainWindow):
+        self.s = window.session
+        self.timer = QTimer(window)
+        self.timer.setSingleShot(True)
+        self.timer.setInterval(QUALITY_PAUSE_MS)
+        self.timer.timeout.connect(self._paused)
+        self.s.mesh_changed.connect(self._on_mesh)
+
+    def set_enabled(self, on: bool) -> None:
+        """View → Quality mesh when I pause."""
+        self.s.quality.set_enabled(on)
+        if not on:
+            self.timer.stop()
+        elif self.s.last is not None and self.s.last.kind == "nsm":
+            self.timer.start()
+
+    def _on_mesh(self, result) -> None:
+        if result.kind == "nsm" and self.s.quality.enabled:
+            self.timer.start()  # restarts: QUALITY_PAUSE_MS after the last live mesh
+        else:
+            self.timer.stop()
+
+    def _paused(self) -> None:
+        if not self.s.jobs.is_idle():
+            self.timer.start()  # an edit's mesh is still on its way: wait for it
+            return
+        self.s.quality.request()
+
+
 class PhysicsController:
     """Progress bar, cancel button and the drape actions; "refine when I pause"."""
 
@@ -231,7 +264,9 @@ class PhysicsController:
             self.pause_timer.start()  # restarts: 1.5 s after the last edit
 
     def _paused(self) -> None:
-        if self.s.jobs.is_idle() and self.s.last is not None and self.s.last.kind == "nsm":
+        # From the live preview or, once shown, its quality mesh.
+        if (self.s.jobs.is_idle() and self.s.last is not None
+                and self.s.last.kind in ("nsm", "quality")):
             self.s.drape(auto=True)
         elif self.refine_on_pause:
             self.pause_timer.start()  # the live preview is still catching up

@@ -30,7 +30,13 @@ from nsm_core.pattern.model import SewingPattern
 from nsm_core.readout import ReadoutMesh
 
 from .actions import ACTIONS, build_actions
-from .controllers import APP_NAME, DocksController, FilesController, PhysicsController
+from .controllers import (
+    APP_NAME,
+    DocksController,
+    FilesController,
+    PhysicsController,
+    QualityController,
+)
 from .docks import InterpolationDock, SwapDock
 from .files import AUTOSAVE_MS, default_example, load_any
 from .files import settings as app_settings
@@ -60,7 +66,7 @@ class MainWindow(QMainWindow):
                  model_factory: Callable[[], Any] | None = None, drape_fn: Any = None,
                  interactive: bool = False, autosave_ms: int = AUTOSAVE_MS, parent=None,
                  reconstructor_factory: Callable[[Any], Any] | None = None,
-                 physics_fn: Any = None):
+                 physics_fn: Any = None, quality_factory: Callable[[Any], Any] | None = None):
         super().__init__(parent)
         self.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
         self.setObjectName("nsm_main_window")
@@ -70,12 +76,14 @@ class MainWindow(QMainWindow):
             pattern = load_any(path)
         self._post = QtPost(self)
         self.session = s = EditorSession(pattern, path, self._post, model_factory, drape_fn,
-                                         reconstructor_factory, physics_fn)
+                                         reconstructor_factory, physics_fn,
+                                         quality_factory=quality_factory)
         self.doc = s.doc
         self.frames: list[tuple[float, float]] = []  # per mesh: (edit, on screen) s, perf_counter
         self._build_ui()
         self.files = FilesController(self, autosave_ms)
         self.physics = PhysicsController(self)
+        self.quality = QualityController(self)
         self.docks = DocksController(self)
         self.act = build_actions(self, self)
         self._build_menus()
@@ -379,6 +387,7 @@ class MainWindow(QMainWindow):
         self.files.autosaver.stop()
         self.files.autosaver.discard()
         self.physics.pause_timer.stop()
+        self.quality.timer.stop()
         self.shows.discard()
         self.session.close()
         self.pattern_view.close_view()

@@ -37,6 +37,7 @@ from .document import VARIANTS_KEY, Document, encodable_part, load_any
 from .jobs import JobRunner, Post
 from .model_process import ModelProcess, ModelProcessError, model_process_enabled
 from .physics import DrapeJob, DrapeOutcome, DrapeServer
+from .quality import QualityMesher
 
 TORCH_THREADS_ENV = "NSM_TORCH_THREADS"
 IMPORT_KINDS = {  # kind → (menu / undo text, file-dialog filter)
@@ -45,7 +46,8 @@ IMPORT_KINDS = {  # kind → (menu / undo text, file-dialog filter)
              "Meshes (*.obj *.ply *.glb *.gltf *.stl *.off);;All files (*)"),
 }
 KIND_WORDS = {"nsm": "Live preview", "rest": "Flat layout", "interp": "Blend preview",
-              "drape": "Physics drape", "physics": "Physics drape"}
+              "drape": "Physics drape", "physics": "Physics drape",
+              "quality": "Quality mesh"}
 
 
 @runtime_checkable
@@ -79,7 +81,7 @@ class GarmentModelAPI(Protocol):
 class MeshJobResult:
     """What a mesh job hands back: the mesh, where it came from and its timings (ms)."""
 
-    kind: str  # "nsm", "rest" (flat layout), "interp", "drape", "physics"
+    kind: str  # "nsm", "rest" (flat layout), "interp", "drape", "physics", "quality" (128²)
     readout: ReadoutMesh
     timings: dict[str, float] = field(default_factory=dict)
     ghost: dict | None = None
@@ -217,7 +219,8 @@ class EditorSession:
     def __init__(self, pattern: SewingPattern, path: str | Path | None, post: Post,
                  model_factory: Callable[[], Any] | None = None, drape_fn: Any = None,
                  reconstructor_factory: Callable[[Any], Any] | None = None,
-                 physics_fn: Any = None, process_factory: Callable[[], Any] | None = None):
+                 physics_fn: Any = None, process_factory: Callable[[], Any] | None = None,
+                 quality_factory: Callable[[Any], Any] | None = None):
         self.doc = Document(pattern, path)
         self.post = post
         self.jobs = JobRunner(post)
@@ -233,6 +236,9 @@ class EditorSession:
         if process_factory is None and model_factory is None and model_process_enabled():
             process_factory = default_model_factory
         self.mesh_process = ModelProcess(process_factory) if process_factory else None
+        # The 128² quality mesh on a pause (`quality_factory(live model)` → its model or
+        # None; default the shipped folder's `model_128.pt`).
+        self.quality = QualityMesher(self, quality_factory)
         self.mesh_changed = Event()
         self.model_changed = Event()
         self.message = Event()

@@ -55,7 +55,8 @@ def make_window(qtbot, qapp):
             qtbot.waitUntil(lambda: w.model_state != "loading", timeout=MESH_TIMEOUT_MS)
             settle(qtbot, w)
             qtbot.waitUntil(lambda: w.worker.is_idle() and (
-                w.model_state != "ready" or w.current_kind == "nsm"), timeout=MESH_TIMEOUT_MS)
+                w.model_state != "ready" or w.current_kind in ("nsm", "quality")),
+                timeout=MESH_TIMEOUT_MS)
         return w
 
     yield make
