@@ -105,14 +105,14 @@ def test_a_quality_model_that_fails_to_load_is_said_once(make):
     assert s.quality.request()
     pump(post, s.jobs.is_idle)
     assert s.last is live and s.quality.state == "failed"
-    assert [t for t in said if "quality model is not available" in t] == [
-        "The quality model is not available (model_128.pt: trained against another "
-        "encoder): the live preview stays"]
+    want = ("The quality model is not available (model_128.pt: trained against another "
+            "encoder): the live preview stays")
+    assert [t for t in said if "quality model is not available" in t] == [want]
     assert not s.quality.request()
 
 
 def test_switched_off_it_asks_for_nothing(make):
-    s, post = make(lambda live: _Quality())
+    s, _post = make(lambda live: _Quality())
     s.quality.set_enabled(False)
     assert not s.quality.wanted() and not s.quality.request()
     s.quality.set_enabled(True)
