@@ -2,7 +2,8 @@
 
 For one test-split garment of each of the 12 base types: 50 random small edits (a
 vertex moved 0.5–2 cm), each timed through encode, decode, masks and readout, at every
-resolution a model exists for, with torch on 2 threads and on 1; the off-screen pyvista
+resolution a model exists for (a folder's 128² quality model, `model_128.pt`, too), with
+torch on 2 threads and on 1; the off-screen pyvista
 viewport update for the same mesh; a Newton drape from scratch of the same
 pattern, giving physics ÷ NSM; and the fast physics refine from the NSM prediction
 (`nsm drape --init`: prediction, transfer onto the cloth mesh, the short schedule), with
@@ -11,6 +12,7 @@ one short drape before the first timed one) are excluded.
 
     python benchmarks/latency.py [--model DIR ...] [--data DIR] [--edits 50] [--json]
                                  [--types tee,...] [--no-physics] [--no-refine]
+                                 [--no-quality]
 """
 
 from __future__ import annotations
@@ -160,6 +162,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-physics", action="store_true")
     ap.add_argument("--no-refine", action="store_true", help="skip the refine from NSM")
     ap.add_argument("--no-viewport", action="store_true")
+    ap.add_argument("--no-quality", action="store_true",
+                    help="skip a folder's 128² quality model (model_128.pt; timed by default "
+                         "where a folder has one)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     import torch
@@ -171,10 +176,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.types:
         garments = {t: p for t, p in garments.items() if t in args.types.split(",")}
     result: dict = {"warmup_excluded": WARMUP, "edits": args.edits, "models": {}, "types": {}}
+    runs = []
     for folder in folders:
-        model = GarmentModel.from_run(folder)
+        live = GarmentModel.from_run(folder)
+        runs.append((live, str(folder)))
+        quality = None if args.no_quality else GarmentModel.quality_from_run(folder, live)
+        if quality is not None:  # (the editor's pause mesh and exports)
+            runs.append((quality, f"{folder}/model_128.pt"))
+    for model, where in runs:
         res = model.res
-        result["models"][str(res)] = str(folder)
+        result["models"][str(res)] = where
         for t, pattern in garments.items():
             edits = random_edits(pattern, args.edits + WARMUP, seed=1)
             row = result["types"].setdefault(t, {})
