@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -509,9 +508,17 @@ def render_v2(root: Path) -> str:
     return "\n".join(lines)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     """Write docs/dataset.md (v1) and, when built, the v2 section (data/garments_v2)."""
-    root = Path(sys.argv[1]) if len(sys.argv) > 1 else REPO / "data" / "garments"
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m tools.datasheet",
+                                 description="Write docs/dataset.md from the dataset "
+                                             "folders' figures (v1 DIR, and "
+                                             "data/garments_v2 when it is built).")
+    ap.add_argument("dir", nargs="?", type=Path, default=REPO / "data" / "garments",
+                    help="the v1 dataset folder (default data/garments)")
+    root = ap.parse_args(argv).dir
     out = REPO / "docs" / "dataset.md"
     text = render(root.resolve())
     v2 = REPO / "data" / "garments_v2"
