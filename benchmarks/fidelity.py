@@ -24,6 +24,7 @@ corners only, 8 cm lower), `corner` (one hem corner of one panel, 8 cm lower), `
 further out). A summary per kind gives the share of edits tracked within 80–120 %.
 
     .venv/bin/python benchmarks/fidelity.py [--quick] [--json] [--types T ...]
+                                            [--model RUN] [--profile v1|v2]
 
 A full run (14 garments, 95 drapes) is ~8 min of drapes at 5 s each; on the shared cores
 under load (12–20 s a drape) ~29 min; with a warm cache ~75 s. `--quick`: 3 garments,
@@ -210,28 +211,50 @@ def make_edit(pattern: SewingPattern, kind: str) -> Edit | None:
 
 # ---- drapes (cached) --------------------------------------------------------------------
 
-def _key(pattern: SewingPattern) -> str:
+PROFILES = ("v1", "v2")
+
+
+def drape_profile(profile: str):
+    """(DrapeConfig, QualityThresholds or None, box-mesh edge cm) of the physics the
+    edits are measured against: v1 the default drape (what the suite has always used),
+    v2 dataset v2's profile at its build's 1.5 cm mesh (`drape.profiles`)."""
     from nsm_core.drape import DrapeConfig
+    from nsm_core.drape.profiles import drape_settings
+
+    if profile == "v1":
+        return DrapeConfig(), None, 1.5
+    cfg, thresholds = drape_settings(profile)
+    return cfg, thresholds, 1.5
+
+
+def _key(pattern: SewingPattern, profile: str = "v1") -> str:
     from nsm_core.pattern.io import pattern_to_dict
 
-    blob = json.dumps({"pattern": pattern_to_dict(pattern), "drape": asdict(DrapeConfig())},
-                      sort_keys=True, default=str)
+    cfg, thresholds, edge = drape_profile(profile)
+    doc: dict = {"pattern": pattern_to_dict(pattern), "drape": asdict(cfg)}
+    if profile != "v1":  # (v1's key is the one the cache has always had)
+        doc.update(profile=profile, edge=edge, thresholds=asdict(thresholds))
+    blob = json.dumps(doc, sort_keys=True, default=str)
     return hashlib.sha1(blob.encode()).hexdigest()[:20]
 
 
-def drape(pattern: SewingPattern, cache: Path, sdf) -> tuple[object, np.ndarray] | str:
-    """(box mesh, draped positions (N, 3) cm), or why the drape was not usable."""
+def drape(pattern: SewingPattern, cache: Path, sdf, profile: str = "v1"
+          ) -> tuple[object, np.ndarray] | str:
+    """(box mesh, draped positions (N, 3) cm) with the `profile`'s physics, or why the
+    drape was not usable."""
     from nsm_core.drape import DrapeError, build_box_mesh, drape_pattern
 
-    path = cache / f"{_key(pattern)}.npz"
+    cfg, thresholds, edge = drape_profile(profile)
+    path = cache / f"{_key(pattern, profile)}.npz"
     if path.is_file():
         with np.load(path) as z:
             reason = str(z["reason"])
             if reason:
                 return reason
-            return build_box_mesh(pattern), z["positions"]
+            return build_box_mesh(pattern, edge_length=edge), z["positions"]
     try:
-        res = drape_pattern(pattern, signed_distance=sdf)
+        res = drape_pattern(pattern, config=cfg, edge_length=edge, signed_distance=sdf,
+                            thresholds=thresholds)
         reason = "" if res.quality is None or res.quality.accepted else res.quality.reason
         pos, box = res.positions, res.box
     except DrapeError as exc:
@@ -314,8 +337,11 @@ def summarise(rows: list[dict]) -> dict:
     return out
 
 
-def run(types: list[str], kinds: list[str], cache: Path, log=print) -> dict:
-    """Every garment × edit: the rows and the per-kind summary."""
+def run(types: list[str], kinds: list[str], cache: Path, log=print,
+        model_dir: Path | None = None, profile: str = "v1") -> dict:
+    """Every garment × edit against `profile`'s physics, meshed by the model in
+    `model_dir` (default the shipped one; a model with profile input previews `profile`):
+    the rows and the per-kind summary."""
     import torch
 
     from nsm_core.body import load_body
@@ -323,7 +349,12 @@ def run(types: list[str], kinds: list[str], cache: Path, log=print) -> dict:
     from nsm_core.pipeline import GarmentModel
 
     torch.set_num_threads(1)
-    model = GarmentModel.from_assets(threads=1)
+    model = (GarmentModel.from_run(model_dir, threads=1) if model_dir
+             else GarmentModel.from_assets(threads=1))
+
+    def nsm(pattern: SewingPattern):
+        return model.mesh(pattern, profile=profile).readout
+
     sdf = MeshSignedDistance.from_trimesh(load_body(kind="collision"))
     rows = []
     t_start = time.perf_counter()
@@ -332,14 +363,14 @@ def run(types: list[str], kinds: list[str], cache: Path, log=print) -> dict:
         for k in range(BASE_TRIES):
             # the next design of the type when the drape filter rejects this one
             base = templates.sample(t, np.random.default_rng([SEED, ti] + [k] * (k > 0)))
-            before = drape(base, cache, sdf)
+            before = drape(base, cache, sdf, profile)
             if not isinstance(before, str):
                 break
             log(f"{t}: base drape {k} unusable ({before})")
         if isinstance(before, str):
             rows.append({"type": t, "kind": "none", "error": before})
             continue
-        nsm_before = model.mesh(base).readout
+        nsm_before = nsm(base)
         # the unedited garment itself: how close the model is before anything moves
         rows.append({"type": t, "kind": "none",
                      "p95_cm": float(np.percentile(metrics.surface_distances(
@@ -356,13 +387,13 @@ def run(types: list[str], kinds: list[str], cache: Path, log=print) -> dict:
                 continue
             if edit is None:
                 continue
-            after = drape(edit.pattern, cache, sdf)
+            after = drape(edit.pattern, cache, sdf, profile)
             if isinstance(after, str):
                 rows.append({"type": t, "kind": kind, "error": after})
                 log(f"{t} {kind}: drape unusable ({after})")
                 continue
             try:
-                row = measure(edit, before, after, nsm_before, model.mesh(edit.pattern).readout)
+                row = measure(edit, before, after, nsm_before, nsm(edit.pattern))
             except Exception as exc:  # noqa: BLE001 — report, keep going
                 rows.append({"type": t, "kind": kind, "error": f"{type(exc).__name__}: {exc}"})
                 continue
@@ -374,6 +405,7 @@ def run(types: list[str], kinds: list[str], cache: Path, log=print) -> dict:
                 f"(raw {row['inside_raw']:.3f})  crossing {row['crossing']}  "
                 f"max edge {row['max_edge']:.1f}  [{time.perf_counter() - t_start:.0f} s]")
     return {"units": "cm; tracking is a ratio", "seed": SEED, "types": types, "kinds": kinds,
+            "model": str(model_dir or "assets/model"), "profile": profile,
             "track_band": TRACK_BAND, "rows": rows, "summary": summarise(rows),
             "seconds": round(time.perf_counter() - t_start, 1)}
 
@@ -405,11 +437,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--types", nargs="+", default=None, help="only these garment types")
     ap.add_argument("--kinds", nargs="+", default=None, choices=KINDS, help="only these edits")
     ap.add_argument("--cache", default=str(CACHE), help=f"drape cache (default {CACHE})")
+    ap.add_argument("--model", type=Path, default=None,
+                    help="model folder (default: the shipped assets/model)")
+    ap.add_argument("--profile", choices=PROFILES, default="v1",
+                    help="physics to measure against: v1 (default, the drape the suite has "
+                         "always used) or v2 (dataset v2's: at rest, self-contact, pre-drape)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     a = ap.parse_args(argv)
     types = a.types or list(QUICK_TYPES if a.quick else templates.BASE_TYPES + UNSEEN)
     kinds = a.kinds or list(QUICK_KINDS if a.quick else KINDS)
-    report = run(types, kinds, Path(a.cache), log=lambda m: print(m, file=sys.stderr))
+    report = run(types, kinds, Path(a.cache), log=lambda m: print(m, file=sys.stderr),
+                 model_dir=a.model, profile=a.profile)
     if a.json:
         print(json.dumps(report))
     else:
