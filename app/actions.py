@@ -70,6 +70,10 @@ ACTIONS: tuple[ActionSpec, ...] = (
                checkable=True, separator_before=True,
                tip="1.5 s after your last edit, refine the preview with physics; the live "
                    "preview takes over again on the next edit"),
+    ActionSpec("refine_outside", "&Simulate", "Refine when &outside the model's range",
+               "physics.set_refine_outside", checkable=True,
+               tip="1.5 s after an edit that takes the design outside what the model was "
+                   "trained on, refine it with physics (in range, the live preview stays)"),
     ActionSpec("about", "&Help", "&About NSM Studio", "about"),
 )
 

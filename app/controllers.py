@@ -233,6 +233,7 @@ class PhysicsController:
         self.w = window
         self.s = window.session
         self.refine_on_pause = False
+        self.refine_outside = False  # only designs outside the model's training range
         self.pause_timer = QTimer(window)
         self.pause_timer.setSingleShot(True)
         self.pause_timer.setInterval(REFINE_PAUSE_MS)
@@ -256,19 +257,30 @@ class PhysicsController:
     def set_refine_on_pause(self, on: bool) -> None:
         """Turn "refine when I pause" on or off."""
         self.refine_on_pause = bool(on)
-        if not on:
+        if not self._waiting():
             self.pause_timer.stop()
 
+    def set_refine_outside(self, on: bool) -> None:
+        """Turn "refine when outside the model's range" on or off: on a pause, a design the
+        model says it was not trained on is refined with physics (the others stay live)."""
+        self.refine_outside = bool(on)
+        if not self._waiting():
+            self.pause_timer.stop()
+
+    def _waiting(self) -> bool:
+        return self.refine_on_pause or self.refine_outside
+
     def _edited(self) -> None:
-        if self.refine_on_pause:
+        if self._waiting():
             self.pause_timer.start()  # restarts: 1.5 s after the last edit
 
     def _paused(self) -> None:
+        last = self.s.last
         # From the live preview or, once shown, its quality mesh.
-        if (self.s.jobs.is_idle() and self.s.last is not None
-                and self.s.last.kind in ("nsm", "quality")):
-            self.s.drape(auto=True)
-        elif self.refine_on_pause:
+        if self.s.jobs.is_idle() and last is not None and last.kind in ("nsm", "quality"):
+            if self.refine_on_pause or (self.refine_outside and last.in_range is False):
+                self.s.drape(auto=True)
+        elif self._waiting():
             self.pause_timer.start()  # the live preview is still catching up
 
     def _on_progress(self, fraction: float, text: str) -> None:

@@ -195,7 +195,9 @@ def describe(result: MeshJobResult) -> tuple[str, str]:
     if result.in_range is False:
         tip = ("This design is outside what the model was trained on"
                + (f" ({result.range_reason})" if result.range_reason else "")
-               + ": the preview is less exact; Simulate → Drape with physics refines it.\n\n"
+               + ": the preview is less exact; Simulate → Drape with physics refines it "
+               "(Simulate → Refine when outside the model's range does so on every "
+               "pause).\n\n"
                + tip)
     return text, tip
 

@@ -138,6 +138,39 @@ def test_refine_when_i_pause_drapes_and_the_next_edit_takes_over(make_window, qt
     assert w.current_kind == "nsm"
 
 
+class _Ranged(FakeGarmentModel):
+    """The fake model with the pipeline's coverage verdict: in range while `inside`."""
+
+    inside = True
+
+    def mesh(self, pattern_or_gamma, template=None):
+        res = super().mesh(pattern_or_gamma, template)
+        res.in_range = type(self).inside
+        res.range_reason = "" if res.in_range else "sleeves: outline 4.0 cm off the space"
+        return res
+
+
+def test_refine_when_outside_the_range_drapes_only_designs_the_model_has_not_seen(
+        make_window, qtbot, monkeypatch):
+    monkeypatch.setattr(_Ranged, "inside", True)
+    w = make_window(model_factory=_Ranged)
+    w.act["refine_outside"].setChecked(True)
+    wait_mesh(qtbot, w, lambda: drag(w, HandleKey("front", 5), (1.0, 0.0)), kind="nsm")
+    qtbot.wait(2000)  # past the 1.5 s pause: an in-range design stays live
+    assert w.session.drape_job is None and w.current_kind == "nsm"
+    monkeypatch.setattr(_Ranged, "inside", False)
+    with qtbot.waitSignal(w.mesh_ready, timeout=MESH_TIMEOUT_MS,
+                          check_params_cb=lambda k: k == "drape"):
+        drag(w, HandleKey("front", 5), (1.0, 0.0))
+    qtbot.waitUntil(lambda: w.session.drape_job is None, timeout=MESH_TIMEOUT_MS)
+    assert w.current_kind == "drape"
+    # Switched off, an out-of-range edit stays live too.
+    w.act["refine_outside"].setChecked(False)
+    wait_mesh(qtbot, w, lambda: drag(w, HandleKey("front", 5), (1.0, 0.0)), kind="nsm")
+    qtbot.wait(2000)
+    assert w.session.drape_job is None and w.current_kind == "nsm"
+
+
 def test_physics_progress_is_determinate_from_the_start(make_window, qtbot):
     w = make_window()
     values = []
