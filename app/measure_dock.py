@@ -33,6 +33,11 @@ def _table(headers: list[str]) -> QTableWidget:
     return t
 
 
+# What the measurements were taken on, by the shown mesh's kind (`MeshJobResult.kind`).
+MEASURED = {"drape": "physics drape", "physics": "physics drape", "rest": "flat layout",
+            "interp": "blend preview", "quality": "quality mesh"}
+
+
 class MeasureDock(QDockWidget):
     """Seams and measurements. Signals: seam_selected(panel, edge) when a seam row is
     clicked, mismatches(set of EdgeRef) after each seam check (for the pattern view)."""
@@ -152,7 +157,7 @@ class MeasureDock(QDockWidget):
                                           | Qt.AlignmentFlag.AlignVCenter)
                 t.setItem(r, c, item)
         t.resizeColumnsToContents()
-        source = {"drape": "physics drape", "rest": "flat layout"}.get(kind, "live preview")
+        source = MEASURED.get(kind, "live preview")
         self.measure_note.setText(f"Garment measurements (of the {source})")
 
     def measurement(self, name: str) -> float | None:

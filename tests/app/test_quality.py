@@ -156,6 +156,8 @@ def test_the_window_shows_the_quality_mesh_after_a_drag_pauses_and_exports_it(
     live = w.session.host.model.mesh(w.doc.encodable).readout.mesh.vertices
     shown = w.current_mesh.mesh.vertices
     assert np.allclose(shown, live + [0, 1, 0])  # the quality mesh of the dragged pattern
+    qtbot.waitUntil(lambda: "quality mesh" in w.measure_dock.measure_note.text(),
+                    timeout=MESH_TIMEOUT_MS)  # the dock says what it measured
     out = tmp_path / "paused.obj"
     assert w.session.export_to(out)
     import trimesh
