@@ -28,7 +28,7 @@ import math
 import os
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass, field
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -283,7 +283,10 @@ def _load_checkpoint(path: Path, cfg: TrainConfig, folders: list[str]) -> dict:
     if not isinstance(old, dict):
         raise ModelFileError(path, "no train_config in the checkpoint")
     new = cfg.to_dict()
-    diff = [f"{k}={old.get(k)!r} (now {new[k]!r})" for k in _FIXED if old.get(k) != new[k]]
+    # A setting newer than the checkpoint (profile_input, say) had its default then.
+    was = {f.name: f.default for f in fields(TrainConfig) if f.default is not MISSING}
+    was.update(old)
+    diff = [f"{k}={was.get(k)!r} (now {new[k]!r})" for k in _FIXED if was.get(k) != new[k]]
     if (changed := folders_changed(ck.get("data"), old.get("data"), folders)) is not None:
         diff.append(changed)
     if diff:

@@ -119,6 +119,20 @@ def test_training_tells_d_each_folders_profile_and_a_resume_keeps_the_setting(
     assert train_mod.train(dataclasses.replace(cfg, epochs=2), **QUIET)["epochs"] == 2
 
 
+def test_a_checkpoint_from_before_profile_input_resumes_without_it(dataset_dir, tmp_path):
+    from nsm_core.model.train import train
+
+    run = tmp_path / "old"
+    train(_cfg(dataset_dir, run, epochs=1), **QUIET)
+    ck_path = run / "checkpoint.pt"
+    ck = torch.load(ck_path, weights_only=True)
+    del ck["train_config"]["profile_input"]  # as written before the setting existed
+    torch.save(ck, ck_path)
+    assert train(_cfg(dataset_dir, run, epochs=2), **QUIET)["epochs"] == 2
+    with pytest.raises(ModelFileError, match="profile_input=False"):
+        train(_cfg(dataset_dir, run, epochs=3, profile_input=True), **QUIET)
+
+
 def test_a_run_without_profile_input_gives_d_no_profile(dataset_dir, v2_dir, tmp_path):
     from nsm_core.model.train import load_run, train
 
