@@ -1,4 +1,4 @@
-"""`nsm drape PATTERN.json --out FILE.obj [--init MESH.obj|nsm]`.
+"""`nsm drape PATTERN.json --out FILE.obj [--init MESH.obj|nsm] [--profile v1|v2]`.
 
 With `--init` the drape is the fast refine (`refine.py`): it starts from MESH (an earlier
 drape in box-mesh vertex order, or an `nsm export` OBJ of the pattern) or, for `nsm`,
@@ -28,13 +28,39 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--fps", type=float, default=None, help="frames per second (default 60, "
                                                             "or 30 with --init)")
     d.add_argument("--self-collision", action="store_true", help="cloth self-contact (~2x cost)")
+    d.add_argument("--profile", choices=("v1", "v2"), default=None,
+                   help="a dataset's drape profile: its cloth, schedule and acceptance rules "
+                        "(v2: woven stretch, self-contact, a coarse pre-drape, up to 5 s until "
+                        "at rest; the physics a model trained with --profile-input previews); "
+                        "default: the plain drape (2 s)")
     d.add_argument("--json", action="store_true", help="print the figures as one JSON object")
     d.set_defaults(func=cmd_drape)
 
 
-def _start(init: str, pattern, edge_length: float):
-    """Start positions (N, 3) cm of the refine: the model's prediction for `nsm`, else
-    the mesh file `init`."""
+def drape_options(args: argparse.Namespace):
+    """(DrapeConfig, QualityThresholds or None) of `nsm drape`'s flags: the profile's (or
+    the plain drape's) cloth, on the refine schedule with --init, then --fps / --seconds."""
+    from .profiles import drape_settings
+    from .refine import refine_config
+    from .sim import DrapeConfig
+
+    thresholds = None
+    if args.profile:
+        base, thresholds = drape_settings(args.profile)
+        base.self_collision = base.self_collision or args.self_collision
+    else:
+        base = DrapeConfig(self_collision=args.self_collision)
+    cfg = refine_config(base) if args.init else base
+    if args.fps is not None:
+        cfg.fps = args.fps
+    if args.seconds is not None:
+        cfg.sim_seconds = args.seconds
+    return cfg, thresholds
+
+
+def _start(init: str, pattern, edge_length: float, profile: str | None = None):
+    """Start positions (N, 3) cm of the refine: the model's prediction (of `profile`'s
+    physics, for a model that tells them apart) for `nsm`, else the mesh file `init`."""
     from .boxmesh import build_box_mesh
     from .refine import start_from_file
     from .transfer import init_from_readout
@@ -44,7 +70,8 @@ def _start(init: str, pattern, edge_length: float):
         return start_from_file(init, box)
     from ..pipeline import GarmentModel
 
-    return init_from_readout(box, GarmentModel.from_assets().mesh(pattern).readout)
+    return init_from_readout(box, GarmentModel.from_assets().mesh(pattern, profile=profile
+                                                                   ).readout)
 
 
 def cmd_drape(args: argparse.Namespace) -> int:
@@ -56,8 +83,7 @@ def cmd_drape(args: argparse.Namespace) -> int:
     from ..errors import NSMError, PatternError
     from ..pattern.io import load_pattern
     from ..pattern.placement import normalise_placement
-    from .refine import refine_config
-    from .sim import DrapeConfig, drape_pattern
+    from .sim import drape_pattern
 
     try:
         # Placed on our body as the app's physics does: a Korosteleva file, in her body's
@@ -66,17 +92,12 @@ def cmd_drape(args: argparse.Namespace) -> int:
     except PatternError as exc:
         print(f"{args.pattern}: {exc}", file=sys.stderr)
         return 2
-    base = DrapeConfig(self_collision=args.self_collision)
-    cfg = refine_config(base) if args.init else base
-    if args.fps is not None:
-        cfg.fps = args.fps
-    if args.seconds is not None:
-        cfg.sim_seconds = args.seconds
+    cfg, thresholds = drape_options(args)
     t0 = time.perf_counter()
     start = None
     if args.init:
         try:
-            start = _start(args.init, pattern, args.edge_length)
+            start = _start(args.init, pattern, args.edge_length, args.profile)
         except NSMError as exc:
             print(f"drape --init {args.init}: {exc}", file=sys.stderr)
             return 2
@@ -90,7 +111,8 @@ def cmd_drape(args: argparse.Namespace) -> int:
 
     try:
         res = drape_pattern(pattern, init_mesh=start, config=cfg,
-                            edge_length=args.edge_length, progress=progress)
+                            edge_length=args.edge_length, progress=progress,
+                            thresholds=thresholds)
     except NSMError as exc:
         bar.close()
         print(f"drape failed: {exc}", file=sys.stderr)
@@ -103,6 +125,7 @@ def cmd_drape(args: argparse.Namespace) -> int:
                "sim_seconds": round(res.sim_seconds, 3), "wall_seconds": round(res.wall_seconds, 3),
                "setup_seconds": round(res.setup_seconds, 3), "settled": res.settled,
                "init": args.init or None, "start_seconds": round(start_s, 3),
+               "profile": args.profile,
                "accepted": bool(q.accepted), "reason": q.reason,
                **{k: round(float(v), 4) for k, v in q.figures.items()},
                "placement": placement.to_json()}

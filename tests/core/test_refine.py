@@ -137,3 +137,43 @@ def test_nsm_drape_places_a_pattern_from_another_body_on_ours(tmp_path, capsys):
         pytest.approx(100.0, abs=0.5)
     top = trimesh.load(out, process=False, force="mesh").vertices[:, 1].max()
     assert top > 130.0  # at the shoulders (side neck 145 cm), not around the shins
+
+
+def test_nsm_drape_profile_takes_the_datasets_cloth_schedule_and_rules(skirt, at_rest,
+                                                                        tmp_path, capsys):
+    from nsm_core.drape.cli import add_commands, drape_options
+    from nsm_core.drape.profiles import V2_STRETCH_KE, drape_settings
+    from nsm_core.drape.refine import REFINE_FPS, REFINE_SECONDS
+    from nsm_core.drape.sim import DrapeConfig
+    from nsm_core.pattern.io import save_pattern
+
+    parser = argparse.ArgumentParser(prog="nsm")
+    add_commands(parser.add_subparsers(dest="command", required=True))
+    pattern = tmp_path / "skirt.json"
+    save_pattern(skirt, pattern)
+
+    def opts(*extra):
+        return drape_options(parser.parse_args(["drape", str(pattern), "--out", "x.obj",
+                                                *extra]))
+
+    cfg, th = opts()
+    assert cfg == DrapeConfig() and th is None  # the plain drape, as before
+    cfg, th = opts("--profile", "v2")
+    want, want_th = drape_settings("v2")
+    assert cfg == want and th == want_th and cfg.self_collision and cfg.pre_seconds > 0
+    cfg, _ = opts("--profile", "v2", "--init", "nsm")  # v2's cloth on the refine schedule
+    assert cfg.stretch_ke == V2_STRETCH_KE and cfg.self_collision
+    assert (cfg.sim_seconds, cfg.fps) == (REFINE_SECONDS, REFINE_FPS)
+    cfg, _ = opts("--profile", "v1", "--seconds", "0.5", "--fps", "30")
+    assert (cfg.sim_seconds, cfg.fps) == (0.5, 30.0)
+    # A refine of a few frames with v2's physics says which profile it ran.
+    obj = tmp_path / "start.obj"
+    export_obj(readout_from_box(at_rest.box, at_rest.positions), obj)
+    out = tmp_path / "v2.obj"
+    args = parser.parse_args(["drape", str(pattern), "--init", str(obj), "--out", str(out),
+                              "--edge-length", str(EDGE), "--seconds", "0.1", "--profile",
+                              "v2", "--json"])
+    assert args.func(args) in (0, 1)
+    fig = json.loads(capsys.readouterr().out)
+    assert fig["profile"] == "v2" and out.is_file()
+    assert fig["sim_seconds"] == pytest.approx(0.1, abs=0.04)
