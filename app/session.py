@@ -187,7 +187,8 @@ def describe(result: MeshJobResult) -> tuple[str, str]:
     text = f"{word} {total / 1e3:.1f} s" if total >= 10_000 else f"{word} {total:.0f} ms"
     if result.in_range is False:
         text += " · outside what the model has seen"
-    names = {"encode_ms": "reading the pattern", "decode_ms": "network", "masks_ms": "outlines",
+    names = {"encode_ms": "reading the pattern", "coverage_ms": "range check",
+             "decode_ms": "network", "masks_ms": "outlines",
              "readout_ms": "building the mesh", "total_ms": "total", "rest_ms": "flat layout",
              "interp_ms": "blending", "show_ms": "drawing (GUI thread)", "drape_ms": "physics",
              "handover_ms": "hand-over from the model process"}

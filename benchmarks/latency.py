@@ -1,7 +1,8 @@
 """Live-edit latency: NSM edit → mesh vs Newton physics, per base garment type.
 
 For one test-split garment of each of the 12 base types: 50 random small edits (a
-vertex moved 0.5–2 cm), each timed through encode, decode, masks and readout, at every
+vertex moved 0.5–2 cm), each timed through encode, the range check (coverage), decode,
+masks and readout, at every
 resolution a model exists for (a folder's 128² quality model, `model_128.pt`, too), with
 torch on 2 threads and on 1; the off-screen pyvista
 viewport update for the same mesh; a Newton drape from scratch of the same
@@ -212,14 +213,15 @@ def main(argv: list[str] | None = None) -> int:
           f"warm-up runs; peak RSS {result['peak_rss_mb']} MB")
     cols = [k for k in next(iter(result["types"].values())) if "_t" in k]
     head = f"{'type':<22}" + "".join(f"{c + ' total':>18}{'decode':>9}{'readout':>9}"
-                                     for c in cols)
+                                     f"{'range p95':>10}" for c in cols)
     print(head + f"{'view':>7}{'physics s':>11}{'ratio':>8}{'refine s':>10}{'p95 cm':>8}")
     for t, row in result["types"].items():
         line = f"{t:<22}"
         for c in cols:
             v = row[c]
             line += (f"{v['total_ms']['p50']:>10.1f} /{v['total_ms']['p95']:>6.1f}"
-                     f"{v['decode_ms']['p50']:>9.1f}{v['readout_ms']['p50']:>9.1f}")
+                     f"{v['decode_ms']['p50']:>9.1f}{v['readout_ms']['p50']:>9.1f}"
+                     f"{v.get('coverage_ms', {}).get('p95', float('nan')):>10.2f}")
         line += f"{row.get('viewport_ms', float('nan')):>7.1f}"
         line += f"{row.get('physics_s', float('nan')):>11.2f}{row.get('physics_over_nsm', 0):>8.0f}"
         if "refine" in row:

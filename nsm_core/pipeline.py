@@ -255,13 +255,16 @@ class GarmentModel:
             pattern = source
             raw = self.encoder.raw(pattern)
             gamma = self.encoder.encode_raw(raw)
+            tc = time.perf_counter()
             cov = None if self.space is None else self.space.coverage_raw(raw, gamma)
             masks = masks or "pattern"
         else:
             gamma = np.asarray(source, dtype=np.float32)
+            tc = time.perf_counter()
             cov = None if self.space is None else self.space.coverage_gamma(gamma)
             masks = masks or "pca"
             pattern = None
+        coverage_ms = (time.perf_counter() - tc) * 1e3  # the range check, of every edit
         # D extrapolates badly (a near-degenerate component whitens a few cm into hundreds),
         # so it gets the limited γ; the verdict above and the PCA⁻¹ outlines below keep the
         # raw one: PCA⁻¹ is linear, so its outline is the shape asked for, and limiting
@@ -288,7 +291,8 @@ class GarmentModel:
         ro = readout(pattern, maps, mask_maps, frames)
         t4 = time.perf_counter()
         self._trimmer.tick()
-        ms = {"encode_ms": (t1 - t0) * 1e3, "decode_ms": (t2 - t1) * 1e3,
+        ms = {"encode_ms": (t1 - t0) * 1e3 - coverage_ms, "coverage_ms": coverage_ms,
+              "decode_ms": (t2 - t1) * 1e3,
               "masks_ms": (t3 - t2) * 1e3, "readout_ms": (t4 - t3) * 1e3,
               "total_ms": (t4 - t0) * 1e3}
         why = "" if not limited or self.gamma_limits is None else \

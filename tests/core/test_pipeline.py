@@ -22,7 +22,8 @@ def test_mesh_of_a_pattern_has_every_panel_and_stage_timings(model):
     assert np.all(np.isfinite(ro.mesh.vertices)) and len(ro.mesh.faces) > 100
     assert set(np.unique(ro.panel_id)) == set(range(len(p.panels)))
     assert ro.uv.shape == (len(ro.mesh.vertices), 2) and len(ro.seam_pairs) > 0
-    assert set(r.timings) == {"encode_ms", "decode_ms", "masks_ms", "readout_ms", "total_ms"}
+    assert set(r.timings) == {"encode_ms", "coverage_ms", "decode_ms", "masks_ms", "readout_ms",
+                              "total_ms"}
     assert set(r.maps) == {"shirt_front", "shirt_back", "sleeve_lf", "sleeve_lb", "sleeve_rf",
                            "sleeve_rb"}
 
