@@ -209,8 +209,26 @@ def build_shard(out: str, garment_type: str, k: int, seed: int, edge_length: flo
             patterns[i] = text
         if pos is not None:
             positions[i] = pos
+        _freeze_worker_heap()
     write_shard(Path(out) / shard_name(garment_type, k, space), records, patterns, positions)
     return records
+
+
+def _freeze_worker_heap() -> None:
+    """Once per worker process, after its first garment: move what is alive then (Newton,
+    Warp and their kernels, the body) out of the collector's reach. Every drape builds
+    tens of thousands of Python objects, and the gen-2 collections they set off scanned
+    that heap each time: 2.0 s of a 38 s drape, 0.23 s frozen (session 14; positions
+    bit for bit the same). Not in the main process (a one-worker build, the tests),
+    whose heap is the caller's."""
+    import gc
+    import multiprocessing
+
+    if _WORKER.get("frozen") or multiprocessing.current_process().name == "MainProcess":
+        return
+    gc.collect()
+    gc.freeze()
+    _WORKER["frozen"] = True
 
 
 def existing_records(out: Path) -> list[GarmentRecord]:

@@ -154,3 +154,28 @@ def test_positions_quantisation_round_trip():
     pos = np.random.default_rng(0).uniform(-100, 200, (50, 3))
     back = decode_positions(encode_positions(pos))
     assert np.abs(back - pos).max() <= 0.5 / 20 + 1e-6
+
+
+def _freeze_counts() -> tuple[int, int, int]:
+    """(frozen objects before, after one call, after a second call), in a worker."""
+    import gc
+
+    before = gc.get_freeze_count()
+    builder_mod._freeze_worker_heap()
+    once = gc.get_freeze_count()
+    [object() for _ in range(1000)]  # new objects: a second freeze would take them too
+    builder_mod._freeze_worker_heap()
+    return before, once, gc.get_freeze_count()
+
+
+def test_a_build_worker_freezes_its_heap_once_and_the_main_process_never():
+    import gc
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    main = gc.get_freeze_count()
+    builder_mod._freeze_worker_heap()
+    assert gc.get_freeze_count() == main  # the caller's heap is left alone
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        before, once, twice = pool.submit(_freeze_counts).result(timeout=120)
+    assert before == 0 and once > 0 and twice == once
