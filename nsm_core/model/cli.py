@@ -33,6 +33,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--w-inn", type=float, default=1e-3)
     p.add_argument("--w-int", type=float, default=1e-4)
     p.add_argument("--w-nor", type=float, default=1e-2)
+    p.add_argument("--w-int-late", type=float, default=None, metavar="W",
+                   help="L_int's weight from epoch --w-int-from on (a step schedule: seams "
+                        "pulled shut once L_rec has settled)")
+    p.add_argument("--w-int-from", type=int, default=None, metavar="E",
+                   help="the first epoch (0-based) of --w-int-late")
     p.add_argument("--max-steps", type=int, default=None, help="cap steps per epoch (smoke runs)")
     p.add_argument("--types", default="base",
                    help="garment types to train on: base (default: the unseen combinations "
@@ -70,7 +75,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                              else tuple(t.strip() for t in args.types.split(","))),
                       weights=LossWeights(args.w_rec, args.w_inn, args.w_int, args.w_nor),
                       encoder=args.encoder, init=args.init, lr_schedule=args.lr_schedule,
-                      device=args.device, profile_input=args.profile_input)
+                      device=args.device, profile_input=args.profile_input,
+                      w_int_late=args.w_int_late, w_int_from=args.w_int_from)
     done = run_training("nsm train", train, cfg, args)
     if done is None:
         return 1

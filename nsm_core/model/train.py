@@ -22,6 +22,7 @@ their part of the map cache and train on their share of each global batch.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
@@ -62,7 +63,7 @@ logger = logging.getLogger(__name__)
 TERMS = ("total", "rec", "inn", "int", "nor")
 # Settings that must not change when a run resumes (they change what is learnt).
 _FIXED = ("res", "seed", "m", "h", "whiten", "stitch_samples", "hidden", "slot_dim", "base",
-          "channels", "profile_input")
+          "channels", "profile_input", "w_int_late", "w_int_from")
 
 
 @dataclass
@@ -106,6 +107,16 @@ class TrainConfig:
     # Tell D each garment's drape profile (its folder's `build.json`), so folders draped
     # with other physics (v1, v2) do not teach it their average (`decoder.py`).
     profile_input: bool = False
+    # A step schedule for L_int: from epoch `w_int_from` (0-based) on, its weight is
+    # `w_int_late` instead of weights.int (None: the same weight throughout). Pulling seams
+    # shut fights L_rec while it still has centimetres to fix (the L_int study).
+    w_int_late: float | None = None
+    w_int_from: int | None = None
+
+    def __post_init__(self) -> None:
+        if (self.w_int_late is None) != (self.w_int_from is None):
+            raise ValueError("w_int_late and w_int_from (--w-int-late, --w-int-from) go "
+                             "together")
 
     def to_dict(self) -> dict:
         """JSON-friendly dict (stored in the checkpoint)."""
@@ -202,6 +213,14 @@ def epoch_lr(cfg: TrainConfig, epoch: int) -> float:
     raise ValueError(f"unknown lr schedule {cfg.lr_schedule!r} (constant or cosine)")
 
 
+def epoch_weights(cfg: TrainConfig, epoch: int) -> LossWeights:
+    """The loss weights of `epoch` (0-based): `cfg.weights`, with L_int's replaced by
+    `w_int_late` from epoch `w_int_from` on."""
+    if cfg.w_int_late is None or cfg.w_int_from is None or epoch < cfg.w_int_from:
+        return cfg.weights
+    return dataclasses.replace(cfg.weights, int=float(cfg.w_int_late))
+
+
 def _batches(ds: MapDataset, cfg: TrainConfig, epoch: int, shuffle: bool,
              dist: Dist | None = None) -> Iterator[tuple[dict, int, bool]]:
     """(collated batch, garments in the whole batch, whether the batch holds this rank's
@@ -230,14 +249,16 @@ def _run_epoch(model: torch.nn.Module, ds: MapDataset, cfg: TrainConfig, epoch: 
     """Mean loss terms over one pass (garment-weighted, over every rank); trains when
     `opt` is given. `model` is the DDP wrapper when training distributed, the plain
     decoder otherwise (evaluation needs no gradient sync)."""
+    weights = epoch_weights(cfg, epoch)
+
     def step(item: tuple[dict, int, bool]) -> tuple[dict[str, torch.Tensor], int]:
         batch, n, own = item
         pred = model(batch["gamma"], batch["garment"], batch["slot"], batch.get("profile"))
-        terms = nsm_losses(pred, batch, cfg.weights)
+        terms = nsm_losses(pred, batch, weights)
         if dist is not None and dist.active:
             counts = loss_counts(batch) if own else dict.fromkeys(TERMS[1:], 0.0)
             terms = dist.parts({k: terms[k] for k in TERMS[1:]}, counts)
-            terms["total"] = cfg.weights.total(terms)
+            terms["total"] = weights.total(terms)
         return terms, n
 
     return run_pass(model, _batches(ds, cfg, epoch, opt is not None, dist), step, TERMS,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import math
 
@@ -151,3 +152,31 @@ def test_a_run_on_panel_frames_bakes_each_panel_in_its_own_window(dataset_dir, t
 
     res = GarmentModel.from_run(run).mesh(default_pattern("tee"))
     assert np.isfinite(res.readout.mesh.vertices).all() and len(res.readout.mesh.faces) > 100
+
+
+def test_the_l_int_step_schedule_changes_its_weight_from_the_epoch_asked(dataset_dir, tmp_path,
+                                                                       monkeypatch):
+    from nsm_core.model import train as train_mod
+    from nsm_core.model.losses import LossWeights
+
+    cfg = _cfg(dataset_dir, tmp_path / "late", epochs=3, weights=LossWeights(1.0, 0.3, 0.3, 1.0),
+               w_int_late=3.0, w_int_from=2)
+    assert [train_mod.epoch_weights(cfg, e).int for e in range(3)] == [0.3, 0.3, 3.0]
+    assert train_mod.epoch_weights(cfg, 2).inn == 0.3  # the other terms keep theirs
+    with pytest.raises(ValueError, match="go together"):
+        _cfg(dataset_dir, tmp_path / "x", w_int_late=3.0)
+    seen: list[float] = []
+    losses = train_mod.nsm_losses
+
+    def spy(pred, batch, weights):
+        seen.append(weights.int)
+        return losses(pred, batch, weights)
+
+    monkeypatch.setattr(train_mod, "nsm_losses", spy)
+    train_mod.train(cfg, progress=False, log=lambda s: None)
+    # every pass of epochs 0-1 (train and test) at 0.3, of epoch 2 at 3.0
+    n = len(seen) // 3
+    assert seen == [0.3] * (2 * n) + [3.0] * n
+    with pytest.raises(ModelFileError, match="w_int_late=3.0"):  # fixed for the run
+        train_mod.train(dataclasses.replace(cfg, epochs=4, w_int_late=1.0), progress=False,
+                        log=lambda s: None)
