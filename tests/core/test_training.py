@@ -177,6 +177,6 @@ def test_the_l_int_step_schedule_changes_its_weight_from_the_epoch_asked(dataset
     # every pass of epochs 0-1 (train and test) at 0.3, of epoch 2 at 3.0
     n = len(seen) // 3
     assert seen == [0.3] * (2 * n) + [3.0] * n
-    with pytest.raises(ModelFileError, match="w_int_late=3.0"):  # fixed for the run
+    with pytest.raises(ModelFileError, match=r"w_int_late=3\.0"):  # fixed for the run
         train_mod.train(dataclasses.replace(cfg, epochs=4, w_int_late=1.0), progress=False,
                         log=lambda s: None)
