@@ -179,6 +179,10 @@ def test_eval_scores_each_garment_in_its_own_folders_profile(dataset_dir, v2_dir
         return mesh(self, source, template, masks, profile)
 
     monkeypatch.setattr(type(model), "mesh", spy)
+    # Which profile each garment is meshed in is the point here, not its distances (the
+    # surface metrics of an untrained D's meshes cost minutes on a busy machine).
+    monkeypatch.setattr(ev, "score_mesh", lambda *a, **k: dict.fromkeys(
+        ("chamfer", "p2s", "mgle", "chamfer_points", "normal_deg"), 0.0))
     report = ev.evaluate(model, [GarmentDataset(dataset_dir), GarmentDataset(v2_dir)],
                          "test", ["tee"], progress=False)
     by_id = {g["id"]: g["profile"] for g in report["garments"]}
