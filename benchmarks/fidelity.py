@@ -47,6 +47,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from nsm_core import metrics, templates  # noqa: E402
+from nsm_core.drape.profiles import PROFILES  # noqa: E402
 from nsm_core.pattern.edit import HandleKey, handle_position, move_handle  # noqa: E402
 from nsm_core.pattern.geometry import evaluate_edge, place_points, rotation_matrix  # noqa: E402
 from nsm_core.pattern.model import EdgeRef, SewingPattern  # noqa: E402
@@ -210,9 +211,6 @@ def make_edit(pattern: SewingPattern, kind: str) -> Edit | None:
 
 
 # ---- drapes (cached) --------------------------------------------------------------------
-
-PROFILES = ("v1", "v2")
-
 
 def drape_profile(profile: str):
     """(DrapeConfig, QualityThresholds or None, box-mesh edge cm) of the physics the
