@@ -48,7 +48,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="use this fitted PCA (encoder.npz) instead of fitting one on the "
                         "train split (keeps γ of other models trained on it valid)")
     p.add_argument("--init", default=None,
-                   help="start from these decoder weights (model.pt) instead of a fresh net")
+                   help="start from these decoder weights (model.pt) instead of a fresh net; "
+                        "a model of another --res gives every weight that fits (a 128² "
+                        "quality model from the 64² live one)")
     p.add_argument("--lr-schedule", choices=("constant", "cosine"), default="constant",
                    help="learning rate over the epochs (cosine: decays to 0 at the last)")
     p.add_argument("--device", choices=DEVICES, default="cpu",

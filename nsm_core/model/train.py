@@ -402,11 +402,9 @@ def _train(cfg: TrainConfig, dist: Dist, progress: bool, say: Callable[[str], No
         model = build_decoder(ck_path, decoder_config_from(ck_path, ck.get("decoder_config")),
                               ck.get("model"))
     elif cfg.init:
-        model = load_decoder(cfg.init)
-        if model.config.to_dict() != dcfg.to_dict():
-            raise ModelFileError(cfg.init, f"its decoder ({model.config.to_dict()}) is not the "
-                                           f"one this run trains ({dcfg.to_dict()})")
-        say(f"starting from the weights of {cfg.init}")
+        model, from_res = init_decoder(cfg.init, dcfg)
+        say(f"starting from the weights of {cfg.init}"
+            + (f" ({from_res}² → {cfg.res}²)" if from_res != cfg.res else ""))
     else:
         model = Decoder(dcfg)
         if dist.main:  # DDP copies rank 0's buffers to the other ranks
@@ -459,6 +457,33 @@ def _train(cfg: TrainConfig, dist: Dist, progress: bool, say: Callable[[str], No
     dist.barrier()  # no rank leaves (and tears the group down) before rank 0 has written
     return {"epochs": len(history), "history": history, "run": str(run), "rank": dist.rank,
             "folders": counts}
+
+
+def init_decoder(path: str | os.PathLike, dcfg: DecoderConfig) -> tuple[Decoder, int]:
+    """(A D of `dcfg` that starts from the weights of the `model.pt` at `path`, the
+    file's resolution).
+
+    The same architecture: all of its weights. Another resolution and nothing else
+    different (a 128² quality model from the 64² live one): every weight of the same name
+    and shape (the trunk, the stem, the blocks up to the file's resolution, the head), its
+    σ, and its mean maps μ_slot resized bilinearly, so the new D starts as the file's D
+    seen through the blocks it adds (those start fresh: the seed's initial weights).
+    Anything else different is refused (ModelFileError)."""
+    src = load_decoder(path)
+    a, b = src.config.to_dict(), dcfg.to_dict()
+    if a == b:
+        return src, src.config.res
+    if {k for k in a if a[k] != b.get(k)} != {"res"}:
+        raise ModelFileError(path, f"its decoder ({a}) is not the one this run trains ({b})")
+    model = Decoder(dcfg)
+    own = model.state_dict()
+    kept = {k: v for k, v in src.state_dict().items()
+            if k in own and k != "slot_mean" and own[k].shape == v.shape}
+    model.load_state_dict(kept, strict=False)
+    mean = torch.nn.functional.interpolate(src.slot_mean, size=(dcfg.res, dcfg.res),
+                                           mode="bilinear", align_corners=False)
+    model.set_normalisation(mean, float(src.pos_scale))
+    return model, src.config.res
 
 
 def load_run(run: str | os.PathLike) -> tuple[Decoder, PCAEncoder, dict[str, SlotFrame]]:

@@ -180,3 +180,45 @@ def test_the_l_int_step_schedule_changes_its_weight_from_the_epoch_asked(dataset
     with pytest.raises(ModelFileError, match=r"w_int_late=3\.0"):  # fixed for the run
         train_mod.train(dataclasses.replace(cfg, epochs=4, w_int_late=1.0), progress=False,
                         log=lambda s: None)
+
+
+def test_init_from_another_resolution_keeps_every_weight_that_fits(dataset_dir, tmp_path):
+    from nsm_core.model.checkpoint import load_decoder
+    from nsm_core.model.decoder import DecoderConfig
+    from nsm_core.model.train import init_decoder, train
+
+    quiet = {"progress": False, "log": lambda s: None}
+    first = tmp_path / "first"
+    train(_cfg(dataset_dir, first, epochs=1), **quiet)  # 32²
+    src = load_decoder(first / "model.pt")
+    up = DecoderConfig(**{**src.config.to_dict(), "res": 64})
+    model, from_res = init_decoder(first / "model.pt", up)
+    assert from_res == 32 and model.config.res == 64
+    s, m = src.state_dict(), model.state_dict()
+    n_src_blocks = len(src.blocks)
+    assert len(model.blocks) == n_src_blocks + 1
+    for k, v in s.items():
+        if k == "slot_mean":
+            continue
+        torch.testing.assert_close(m[k], v, rtol=0, atol=0)  # copied as they were
+    new = [k for k in m if k.startswith(f"blocks.{n_src_blocks}.")]
+    assert new and all(k not in s for k in new)
+    # μ_slot resized bilinearly: each 64² texel is a blend of the 32² texels around it
+    # (within their range), and a 2×2 block averages to the texel under it where the
+    # mean is smooth (everywhere but the mask borders).
+    lo = -torch.nn.functional.max_pool2d(-src.slot_mean, 3, 1, 1)
+    hi = torch.nn.functional.max_pool2d(src.slot_mean, 3, 1, 1)
+    up_lo = torch.nn.functional.interpolate(lo, scale_factor=2, mode="nearest")
+    up_hi = torch.nn.functional.interpolate(hi, scale_factor=2, mode="nearest")
+    assert bool(((model.slot_mean >= up_lo - 1e-4) & (model.slot_mean <= up_hi + 1e-4)).all())
+    pooled = torch.nn.functional.avg_pool2d(model.slot_mean, 2)
+    assert float((pooled - src.slot_mean).abs().median()) < 0.05
+    assert float(model.pos_scale) == float(src.pos_scale)
+    # A 64² run started from the 32² model trains from there, through `nsm train`'s path.
+    out = train(_cfg(dataset_dir, tmp_path / "up", res=64, epochs=1,
+                     encoder=str(first / "encoder.npz"), init=str(first / "model.pt")),
+                **quiet)
+    assert math.isfinite(out["history"][0]["test_total"])
+    # Another width is still refused, whatever the resolution.
+    with pytest.raises(ModelFileError, match="is not the one"):
+        init_decoder(first / "model.pt", DecoderConfig(**{**up.to_dict(), "hidden": 32}))
