@@ -60,6 +60,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="tell D each garment's drape profile (its folder's build.json: v1, "
                         "v2), so folders draped with other physics are learnt apart; the "
                         "app and `nsm export` then preview v2's")
+    p.add_argument("--precision", choices=("fp32", "bf16"), default="fp32",
+                   help="bf16: D's convolutions train under bfloat16 autocast (faster on "
+                        "CPUs with AVX-512 BF16 and on GPUs; weights and losses stay fp32)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_train)
 
@@ -78,7 +81,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                       weights=LossWeights(args.w_rec, args.w_inn, args.w_int, args.w_nor),
                       encoder=args.encoder, init=args.init, lr_schedule=args.lr_schedule,
                       device=args.device, profile_input=args.profile_input,
-                      w_int_late=args.w_int_late, w_int_from=args.w_int_from)
+                      w_int_late=args.w_int_late, w_int_from=args.w_int_from,
+                      precision=args.precision)
     done = run_training("nsm train", train, cfg, args)
     if done is None:
         return 1

@@ -244,12 +244,17 @@ class Decoder(nn.Module):
         x = self.stem(z).view(len(slot), -1, cfg.base, cfg.base)
         for block in self.blocks:
             x = block(x, z)
-        a = self.affine(z).view(-1, 3, 3)  # (P, xyz, [u, v, 1])
-        c = _coords(cfg.res, x.device, x.dtype)[0]  # (2, R, R)
-        coarse = torch.einsum("pkc,cij->pkij", a[:, :, :2], c) + a[:, :, 2, None, None]
-        # The 1×1 head as a channel contraction: Conv2d's 1×1 path is ~3× slower on CPU.
-        head = torch.einsum("oc,pchw->pohw", self.head.weight[:, :, 0, 0], x)
-        return head + self.head.bias[:, None, None] + coarse  # type: ignore[index]
+        # Under a low-precision autocast (training with `precision="bf16"`) only the stack
+        # above runs in bfloat16: its 8-bit mantissa would round the output itself to
+        # ~0.4 % of σ (a millimetre or so), so the output layers stay float32.
+        with torch.autocast(x.device.type, enabled=False):
+            x, z = x.float(), z.float()
+            a = self.affine(z).view(-1, 3, 3)  # (P, xyz, [u, v, 1])
+            c = _coords(cfg.res, x.device, x.dtype)[0]  # (2, R, R)
+            coarse = torch.einsum("pkc,cij->pkij", a[:, :, :2], c) + a[:, :, 2, None, None]
+            # The 1×1 head as a channel contraction: Conv2d's 1×1 path is ~3× slower on CPU.
+            head = torch.einsum("oc,pchw->pohw", self.head.weight[:, :, 0, 0], x)
+            return head + self.head.bias[:, None, None] + coarse  # type: ignore[index]
 
     def forward(self, gamma: torch.Tensor, garment: torch.Tensor, slot: torch.Tensor,
                 profile: torch.Tensor | None = None) -> torch.Tensor:

@@ -112,11 +112,17 @@ class TrainConfig:
     # shut fights L_rec while it still has centimetres to fix (the L_int study).
     w_int_late: float | None = None
     w_int_from: int | None = None
+    # "bf16": D's convolution stack runs under bfloat16 autocast while training (the
+    # weights, the optimiser, the losses and D's output layers stay float32); "fp32" off.
+    # Not fixed on resume: it changes the speed, not what is learnt.
+    precision: str = "fp32"
 
     def __post_init__(self) -> None:
         if (self.w_int_late is None) != (self.w_int_from is None):
             raise ValueError("w_int_late and w_int_from (--w-int-late, --w-int-from) go "
                              "together")
+        if self.precision not in ("fp32", "bf16"):
+            raise ValueError(f"precision must be fp32 or bf16, not {self.precision!r}")
 
     def to_dict(self) -> dict:
         """JSON-friendly dict (stored in the checkpoint)."""
@@ -251,9 +257,12 @@ def _run_epoch(model: torch.nn.Module, ds: MapDataset, cfg: TrainConfig, epoch: 
     decoder otherwise (evaluation needs no gradient sync)."""
     weights = epoch_weights(cfg, epoch)
 
+    low = cfg.precision == "bf16" and opt is not None  # the test pass measures in fp32
+
     def step(item: tuple[dict, int, bool]) -> tuple[dict[str, torch.Tensor], int]:
         batch, n, own = item
-        pred = model(batch["gamma"], batch["garment"], batch["slot"], batch.get("profile"))
+        with torch.autocast(batch["gamma"].device.type, torch.bfloat16, enabled=low):
+            pred = model(batch["gamma"], batch["garment"], batch["slot"], batch.get("profile"))
         terms = nsm_losses(pred, batch, weights)
         if dist is not None and dist.active:
             counts = loss_counts(batch) if own else dict.fromkeys(TERMS[1:], 0.0)

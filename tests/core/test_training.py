@@ -222,3 +222,29 @@ def test_init_from_another_resolution_keeps_every_weight_that_fits(dataset_dir, 
     # Another width is still refused, whatever the resolution.
     with pytest.raises(ModelFileError, match="is not the one"):
         init_decoder(first / "model.pt", DecoderConfig(**{**up.to_dict(), "hidden": 32}))
+
+
+def test_bf16_training_keeps_float32_weights_and_a_float32_output(dataset_dir, tmp_path):
+    from nsm_core.model.checkpoint import load_decoder
+    from nsm_core.model.decoder import Decoder, DecoderConfig
+    from nsm_core.model.train import TrainConfig, train
+
+    torch.manual_seed(0)
+    d = Decoder(DecoderConfig(res=32, hidden=64, channels=(64, 32, 16)))
+    with torch.no_grad():
+        d.head.weight.normal_(0.0, 0.3)  # a head that says something (it starts near zero)
+        g, garment, slot = torch.randn(2, 130), torch.tensor([0, 0, 1]), torch.tensor([0, 3, 5])
+        full = d.forward_normalised(g, garment, slot)
+        with torch.autocast("cpu", torch.bfloat16):
+            low = d.forward_normalised(g, garment, slot)
+    assert low.dtype == torch.float32  # the output layers ran in float32
+    assert not torch.equal(low, full)  # the stack below them did not
+    assert float((low - full).abs().max()) < 0.05 * float(full.abs().max())
+    out = train(_cfg(dataset_dir, tmp_path / "bf16", epochs=2, precision="bf16"),
+                progress=False, log=lambda s: None)
+    assert all(math.isfinite(r["train_total"]) and math.isfinite(r["test_total"])
+               for r in out["history"])
+    m = load_decoder(tmp_path / "bf16" / "model.pt")
+    assert all(p.dtype == torch.float32 for p in m.parameters())
+    with pytest.raises(ValueError, match="precision"):
+        TrainConfig(data="x", out="y", precision="fp16")
