@@ -249,6 +249,15 @@ def _batches(ds: MapDataset, cfg: TrainConfig, epoch: int, shuffle: bool,
         yield batch, len(chunk), bool(mine)
 
 
+def batch_terms(model: torch.nn.Module, batch: dict, weights: LossWeights,
+                low_precision: bool = False) -> dict[str, torch.Tensor]:
+    """The NSM loss terms and `total` of D (or its DDP wrapper) on a collated batch;
+    `low_precision`: D's convolutions under bfloat16 autocast (`TrainConfig.precision`)."""
+    with torch.autocast(batch["gamma"].device.type, torch.bfloat16, enabled=low_precision):
+        pred = model(batch["gamma"], batch["garment"], batch["slot"], batch.get("profile"))
+    return nsm_losses(pred, batch, weights)
+
+
 def _run_epoch(model: torch.nn.Module, ds: MapDataset, cfg: TrainConfig, epoch: int,
                opt: torch.optim.Optimizer | None, bar=None, dist: Dist | None = None
                ) -> dict[str, float]:
@@ -261,9 +270,7 @@ def _run_epoch(model: torch.nn.Module, ds: MapDataset, cfg: TrainConfig, epoch: 
 
     def step(item: tuple[dict, int, bool]) -> tuple[dict[str, torch.Tensor], int]:
         batch, n, own = item
-        with torch.autocast(batch["gamma"].device.type, torch.bfloat16, enabled=low):
-            pred = model(batch["gamma"], batch["garment"], batch["slot"], batch.get("profile"))
-        terms = nsm_losses(pred, batch, weights)
+        terms = batch_terms(model, batch, weights, low)
         if dist is not None and dist.active:
             counts = loss_counts(batch) if own else dict.fromkeys(TERMS[1:], 0.0)
             terms = dist.parts({k: terms[k] for k in TERMS[1:]}, counts)
