@@ -132,16 +132,21 @@ def bake_item(garment, res: int, frames: dict[str, SlotFrame], k: int = STITCH_S
     }
 
 
-def _read_cache(path: Path, digest: str, drape: str) -> dict[str, np.ndarray] | None:
-    """The arrays of a cache file, or None when missing, unreadable or baked otherwise
-    (other frames `digest`, or another drape: the record's face digest `drape`)."""
+# What a training item reads from its cache file (not the pattern: γ is computed once).
+ITEM_KEYS = ("slots", "mask", "position", "normal", "texel_cm", "stitch_slots", "stitch_uv")
+
+
+def _read_cache(path: Path, digest: str, drape: str, keys: Iterable[str] | None = None
+                ) -> dict[str, np.ndarray] | None:
+    """The arrays `keys` (default all) of a cache file, or None when missing, unreadable
+    or baked otherwise (other frames `digest`, or another drape: the record's face digest
+    `drape`). Each array is decompressed only when asked for: an epoch reads every file."""
     try:
         with open_npz(path) as z:
-            d = {k: z[k] for k in z.files}
-        if (int(d["version"]) != CACHE_VERSION or d["frames"].tobytes().decode() != digest
-                or d["drape"].tobytes().decode() != drape):
-            return None
-        return d
+            if (int(z["version"]) != CACHE_VERSION or z["frames"].tobytes().decode() != digest
+                    or z["drape"].tobytes().decode() != drape):
+                return None
+            return {k: z[k] for k in (z.files if keys is None else keys)}
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         return None
 
@@ -174,8 +179,9 @@ class MapDataset(Dataset):
         """Cache file of item i."""
         return self.dir / f"{self.records[i].id}.npz"
 
-    def _arrays(self, i: int) -> dict[str, np.ndarray]:
-        d = _read_cache(self.path(i), self.digest, self.records[i].faces_sha1)
+    def _arrays(self, i: int, keys: Iterable[str] | None = None) -> dict[str, np.ndarray]:
+        """Item i's cache arrays `keys` (default all; a superset when it was just baked)."""
+        d = _read_cache(self.path(i), self.digest, self.records[i].faces_sha1, keys)
         if d is None:
             self.dir.mkdir(parents=True, exist_ok=True)
             d = bake_item(self.dataset.load(self.records[i]), self.res, self.frames, self.k,
@@ -192,7 +198,7 @@ class MapDataset(Dataset):
         todo = list(range(len(self)) if items is None else items)
         for i in tqdm(todo, desc=f"bake {self.res}²", unit="garment",
                       disable=not progress, leave=False):
-            if _read_cache(self.path(i), self.digest, self.records[i].faces_sha1) is None:
+            if _read_cache(self.path(i), self.digest, self.records[i].faces_sha1, ()) is None:
                 self._arrays(i)
                 baked += 1
         return baked
@@ -245,7 +251,7 @@ class MapDataset(Dataset):
         s2 = np.zeros((n, r, r))
         cnt = np.zeros((n, r, r))
         for i in range(len(self)):
-            d = self._arrays(i)
+            d = self._arrays(i, ("slots", "mask", "position"))
             for j, slot in enumerate(d["slots"]):
                 m = d["mask"][j]
                 p = d["position"][j].astype(np.float64) * m[..., None]
@@ -267,7 +273,7 @@ class MapDataset(Dataset):
     def __getitem__(self, i: int) -> dict:
         if self.gamma is None:
             raise RuntimeError("call set_encoder(encoder) before reading items")
-        d = self._arrays(i)
+        d = self._arrays(i, ITEM_KEYS)
         item = {"gamma": self.gamma[i], "slots": d["slots"], "mask": d["mask"],
                 "position": d["position"], "normal": d["normal"], "texel_cm": d["texel_cm"],
                 "stitch_slots": d["stitch_slots"], "stitch_uv": d["stitch_uv"], "index": i}

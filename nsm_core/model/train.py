@@ -28,7 +28,7 @@ import logging
 import math
 import os
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -154,9 +154,9 @@ class FolderMaps(MapDataset):
         part, j = self._at[i]
         return part.path(j)
 
-    def _arrays(self, i: int) -> dict[str, np.ndarray]:
+    def _arrays(self, i: int, keys: Iterable[str] | None = None) -> dict[str, np.ndarray]:
         part, j = self._at[i]
-        return part._arrays(j)
+        return part._arrays(j, keys)
 
     def profile_of(self, i: int) -> str:
         """The drape profile of item i's own folder."""
