@@ -35,6 +35,11 @@ logger = logging.getLogger(__name__)
 StepResult = tuple[dict[str, Any], int]
 
 
+STOP_FILE = "STOP"
+"""A file of this name in a run folder stops the run once the epoch in progress is saved
+(nothing learnt is lost; the same command resumes); the run removes it."""
+
+
 def epoch_generator(seed: int, epoch: int) -> torch.Generator:
     """The generator of epoch `epoch` of a run seeded `seed`."""
     return torch.Generator().manual_seed(int(seed) * 1_000_003 + int(epoch))
@@ -114,6 +119,9 @@ class Epochs:
     n_train: int
     terms: Sequence[str]
     after_epoch: Callable[[list[dict]], None] | None = None
+    # Whether RUN/STOP asks the run to stop now; every rank of a distributed run must get
+    # the same answer (train.py sums it over the ranks). None: look for the file here.
+    stop_requested: Callable[[], bool] | None = None
 
 
 def run_epochs(opt: torch.optim.Optimizer, spec: Epochs, run: Path, start: int, epochs: int,
@@ -122,7 +130,8 @@ def run_epochs(opt: torch.optim.Optimizer, spec: Epochs, run: Path, start: int, 
     """Epochs `start`..`epochs`−1: set the lr, train, test, append a history row
     {epoch, seconds, lr, train_<term>, test_<term>} (6 decimals), then `spec.save`,
     RUN/log.csv and `spec.after_epoch`. Returns the whole history. Only the `main`
-    process (rank 0 of a distributed run) saves, writes and logs."""
+    process (rank 0 of a distributed run) saves, writes and logs. A `STOP_FILE` in `run`
+    ends the run after the epoch in progress has been saved."""
     from tqdm import tqdm
 
     say = log or logger.info
@@ -142,11 +151,18 @@ def run_epochs(opt: torch.optim.Optimizer, spec: Epochs, run: Path, start: int, 
         row.update({f"train_{k}": round(v, 6) for k, v in tr.items()})
         row.update({f"test_{k}": round(v, 6) for k, v in te.items()})  # NaN: no test set
         history.append(row)
-        if not main:
-            continue
-        spec.save(epoch, history)
-        write_log(history, run / "log.csv", spec.terms)
-        if spec.after_epoch is not None:
-            spec.after_epoch(history)
-        say(f"epoch {epoch + 1}/{epochs}: {spec.describe(row)} {row['seconds']:.0f} s")
+        if main:
+            spec.save(epoch, history)
+            write_log(history, run / "log.csv", spec.terms)
+            if spec.after_epoch is not None:
+                spec.after_epoch(history)
+            say(f"epoch {epoch + 1}/{epochs}: {spec.describe(row)} {row['seconds']:.0f} s")
+        stop = (spec.stop_requested or (run / STOP_FILE).exists)()
+        if stop and epoch + 1 < epochs:
+            if main:
+                say(f"stopped on request ({STOP_FILE} in {run}) after epoch {epoch + 1} of "
+                    f"{epochs}; the same command goes on from here")
+            break
+    if main:  # also when the run ended on its own after a late STOP: the next must not stop
+        (run / STOP_FILE).unlink(missing_ok=True)
     return history

@@ -55,7 +55,7 @@ from .checkpoint import (
 from .data import MapDataset, collate_garments, frames_from_patterns
 from .decoder import Decoder, DecoderConfig
 from .distributed import Dist, session
-from .loop import Epochs, cosine_lr, epoch_generator, run_epochs, run_pass
+from .loop import STOP_FILE, Epochs, cosine_lr, epoch_generator, run_epochs, run_pass
 from .losses import LossWeights, loss_counts, nsm_losses
 
 logger = logging.getLogger(__name__)
@@ -464,7 +464,8 @@ def _train(cfg: TrainConfig, dist: Dist, progress: bool, say: Callable[[str], No
         n_train=len(ds_train) if cfg.max_steps is None else min(len(ds_train),
                                                                 cfg.max_steps * cfg.batch),
         terms=TERMS,
-        after_epoch=lambda h: plot_history(h, run / "loss_curve.png"))
+        after_epoch=lambda h: plot_history(h, run / "loss_curve.png"),
+        stop_requested=lambda: dist.all_sum([float((run / STOP_FILE).exists())])[0] > 0)
     history = run_epochs(opt, spec, run, start, cfg.epochs, history, progress, say,
                          main=dist.main)
     if dist.main:

@@ -248,3 +248,20 @@ def test_bf16_training_keeps_float32_weights_and_a_float32_output(dataset_dir, t
     assert all(p.dtype == torch.float32 for p in m.parameters())
     with pytest.raises(ValueError, match="precision"):
         TrainConfig(data="x", out="y", precision="fp16")
+
+
+def test_a_stop_file_ends_the_run_after_the_epoch_and_the_same_command_goes_on(
+        dataset_dir, tmp_path):
+    from nsm_core.model.loop import STOP_FILE
+    from nsm_core.model.train import train
+
+    said: list[str] = []
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / STOP_FILE).touch()  # asked to stop before the first epoch has even ended
+    out = train(_cfg(dataset_dir, run, epochs=3), progress=False, log=said.append)
+    assert [r["epoch"] for r in out["history"]] == [0]  # that epoch was saved, then it stopped
+    assert not (run / STOP_FILE).exists()
+    assert any("stopped on request" in s and "after epoch 1 of 3" in s for s in said)
+    out = train(_cfg(dataset_dir, run, epochs=3), progress=False, log=said.append)
+    assert [r["epoch"] for r in out["history"]] == [0, 1, 2]
