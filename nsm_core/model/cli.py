@@ -63,6 +63,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--precision", choices=("fp32", "bf16"), default="fp32",
                    help="bf16: D's convolutions train under bfloat16 autocast (faster on "
                         "CPUs with AVX-512 BF16 and on GPUs; weights and losses stay fp32)")
+    p.add_argument("--ram-gb", type=float, default=2.0,
+                   help="GB of decompressed training items (and as much of test items) to "
+                        "keep in memory instead of reading them again each epoch (0: none)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_train)
 
@@ -82,7 +85,7 @@ def cmd_train(args: argparse.Namespace) -> int:
                       encoder=args.encoder, init=args.init, lr_schedule=args.lr_schedule,
                       device=args.device, profile_input=args.profile_input,
                       w_int_late=args.w_int_late, w_int_from=args.w_int_from,
-                      precision=args.precision)
+                      precision=args.precision, ram_gb=args.ram_gb)
     done = run_training("nsm train", train, cfg, args)
     if done is None:
         return 1

@@ -171,6 +171,11 @@ class MapDataset(Dataset):
         self.gamma: np.ndarray | None = None
         # Embedding row of each drape profile, for a D with profile input (`set_profiles`).
         self.profile_rows: dict[str, int] | None = None
+        # Items kept decompressed in memory (`keep_in_memory`): every epoch reads every
+        # cache file, and inflating one is ~12 % of a 64² bfloat16 training step.
+        self.ram_bytes = 0
+        self._ram: dict[int, dict[str, np.ndarray]] = {}
+        self._ram_used = 0
 
     def __len__(self) -> int:
         return len(self.records)
@@ -187,6 +192,23 @@ class MapDataset(Dataset):
             d = bake_item(self.dataset.load(self.records[i]), self.res, self.frames, self.k,
                           self.reg)
             _write_npz(self.path(i), d)
+        return d
+
+    def keep_in_memory(self, nbytes: float) -> None:
+        """From now on keep up to `nbytes` of decompressed items in memory, first read
+        first kept (0: none); what is kept stays."""
+        self.ram_bytes = int(nbytes)
+
+    def _item_arrays(self, i: int) -> dict[str, np.ndarray]:
+        """The `ITEM_KEYS` arrays of item i, from memory when kept there."""
+        d = self._ram.get(i)
+        if d is None:
+            d = self._arrays(i, ITEM_KEYS)
+            d = {k: d[k] for k in ITEM_KEYS}
+            size = sum(a.nbytes for a in d.values())
+            if self._ram_used + size <= self.ram_bytes:
+                self._ram[i] = d
+                self._ram_used += size
         return d
 
     def build_cache(self, progress: bool = False, items: Iterable[int] | None = None) -> int:
@@ -251,7 +273,7 @@ class MapDataset(Dataset):
         s2 = np.zeros((n, r, r))
         cnt = np.zeros((n, r, r))
         for i in range(len(self)):
-            d = self._arrays(i, ("slots", "mask", "position"))
+            d = self._item_arrays(i)  # (also fills the memory kept for the epochs)
             for j, slot in enumerate(d["slots"]):
                 m = d["mask"][j]
                 p = d["position"][j].astype(np.float64) * m[..., None]
@@ -273,7 +295,7 @@ class MapDataset(Dataset):
     def __getitem__(self, i: int) -> dict:
         if self.gamma is None:
             raise RuntimeError("call set_encoder(encoder) before reading items")
-        d = self._arrays(i, ITEM_KEYS)
+        d = self._item_arrays(i)
         item = {"gamma": self.gamma[i], "slots": d["slots"], "mask": d["mask"],
                 "position": d["position"], "normal": d["normal"], "texel_cm": d["texel_cm"],
                 "stitch_slots": d["stitch_slots"], "stitch_uv": d["stitch_uv"], "index": i}

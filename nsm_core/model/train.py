@@ -116,11 +116,16 @@ class TrainConfig:
     # weights, the optimiser, the losses and D's output layers stay float32); "fp32" off.
     # Not fixed on resume: it changes the speed, not what is learnt.
     precision: str = "fp32"
+    # GB of decompressed training (and, as much again, test) items each process keeps in
+    # memory (a 64² garment ~0.4 MB, 128² ~1.7 MB); 0 reads every item from disk each epoch.
+    ram_gb: float = 2.0
 
     def __post_init__(self) -> None:
         if (self.w_int_late is None) != (self.w_int_from is None):
             raise ValueError("w_int_late and w_int_from (--w-int-late, --w-int-from) go "
                              "together")
+        if not self.ram_gb >= 0:
+            raise ValueError(f"ram_gb must be >= 0, not {self.ram_gb!r}")
         if self.precision not in ("fp32", "bf16"):
             raise ValueError(f"precision must be fp32 or bf16, not {self.precision!r}")
 
@@ -382,6 +387,8 @@ def _train(cfg: TrainConfig, dist: Dist, progress: bool, say: Callable[[str], No
                            for ds, tr, _ in splits])
     ds_test = FolderMaps([MapDataset(ds, te, cfg.res, frames, cfg.stitch_samples, reg)
                           for ds, _, te in splits])
+    ds_train.keep_in_memory(cfg.ram_gb * 1e9)
+    ds_test.keep_in_memory(cfg.ram_gb * 1e9)
     t0 = time.perf_counter()
     baked = (ds_train.build_cache(progress, dist.part(len(ds_train)))
              + ds_test.build_cache(progress, dist.part(len(ds_test))))

@@ -113,3 +113,35 @@ def test_map_dataset_bakes_caches_and_collates(dataset_dir, monkeypatch):
     monkeypatch.setattr(data, "load", lambda r, with_box=True: dataclasses.replace(
         GarmentDataset.load(data, recs[1]), record=r))  # the stand-in for a new drape
     assert redraped.build_cache() == 1 and redraped.build_cache() == 0
+
+
+def test_items_kept_in_memory_are_not_read_again(dataset_dir, monkeypatch):
+    import shutil
+
+    from nsm_core.data import GarmentDataset
+    from nsm_core.encoding import PCAEncoder
+    from nsm_core.model import data as mdata
+    from nsm_core.model.data import MapDataset, frames_from_patterns
+
+    data = GarmentDataset(dataset_dir)
+    recs = data.records()
+    frames = frames_from_patterns(data.load(r, with_box=False).pattern for r in recs)
+    ds = MapDataset(data, recs, 32, frames, stitch_samples=8)
+    ds.dir = dataset_dir / "cache_ram_test"
+    ds.build_cache()
+    ds.set_encoder(PCAEncoder().fit([ds.pattern(i) for i in range(len(ds))]))
+    one = sum(a.nbytes for a in ds._item_arrays(0).values())
+    ds.keep_in_memory(2.5 * one)  # room for two garments of this size, not for all eight
+    first = [ds[i] for i in range(len(ds))]
+    shutil.rmtree(ds.dir)  # gone from disk: what was kept is served from memory ...
+    monkeypatch.setattr(mdata, "bake_item", lambda *a, **k: (_ for _ in ()).throw(
+        AssertionError("baked again")))
+    kept = [i for i in range(len(ds)) if i in ds._ram]
+    assert 0 < len(kept) < len(ds) and ds._ram_used <= ds.ram_bytes
+    for i in kept:
+        again = ds[i]
+        for k in ("position", "normal", "mask", "stitch_uv"):
+            np.testing.assert_array_equal(again[k], first[i][k])
+    # ... and the others are read (here: baked) again, as with no memory at all.
+    with pytest.raises(AssertionError, match="baked again"):
+        ds[next(i for i in range(len(ds)) if i not in ds._ram)]
