@@ -172,7 +172,7 @@ class MapDataset(Dataset):
         # Embedding row of each drape profile, for a D with profile input (`set_profiles`).
         self.profile_rows: dict[str, int] | None = None
         # Items kept decompressed in memory (`keep_in_memory`): every epoch reads every
-        # cache file, and inflating one is ~12 % of a 64² bfloat16 training step.
+        # cache file, and inflating them was ~12 % of a 64² training epoch (py-spy).
         self.ram_bytes = 0
         self._ram: dict[int, dict[str, np.ndarray]] = {}
         self._ram_used = 0
