@@ -270,7 +270,6 @@ def _run_epoch(model: torch.nn.Module, ds: MapDataset, cfg: TrainConfig, epoch: 
     `opt` is given. `model` is the DDP wrapper when training distributed, the plain
     decoder otherwise (evaluation needs no gradient sync)."""
     weights = epoch_weights(cfg, epoch)
-
     low = cfg.precision == "bf16" and opt is not None  # the test pass measures in fp32
 
     def step(item: tuple[dict, int, bool]) -> tuple[dict[str, torch.Tensor], int]:
